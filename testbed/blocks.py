@@ -1,0 +1,173 @@
+"""The blocks of a unicycle run, wired through the bus by :mod:`testbed.sim`.
+
+Bus keys (all arrays resolved in E unless said otherwise):
+
+========================  ===================================================================
+``agents``                :class:`AgentStates`, the true states (published by the plant)
+``leader``                tuple (q_g, q_g_dot, q_g_ddot, R_g, R_g_dot, R_g_ddot), the truth
+``sensed.agents``         what each agent knows of itself (ideal sensing: the truth)
+``sensed.neighbours``     :class:`NeighbourData`, per directed edge
+``sensed.leader``         :class:`LeaderSignals`, per agent
+``law``                   :class:`LawOutput`, held between control steps
+``command``               tuple (u (n,), Omega (n, m, m)), held by the plant
+========================  ===================================================================
+
+The sensing block is the seam where GPS noise and the packet network will sit; here it is ideal.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from testbed.formation import (
+    AgentStates,
+    FormationLaw,
+    Graph,
+    LeaderSignals,
+    NeighbourData,
+)
+from testbed.leaders import VirtualLeader
+from testbed.plants.unicycle import UnicyclePlant
+from testbed.sim import Bus
+
+Array = NDArray[np.float64]
+
+
+class UnicyclePlantBlock:
+    """Adapts :class:`UnicyclePlant` to the loop: publish states, advance under held commands."""
+
+    def __init__(self, plant: UnicyclePlant) -> None:
+        self.plant = plant
+
+    def publish(self, t: float, bus: Bus) -> str | None:
+        st = self.plant.state
+        states = AgentStates(q=st.q, q_dot=self.plant.velocity(), s=st.s, R=st.R, v=self.plant.v)
+        bus["agents"] = states
+        if not (np.all(np.isfinite(st.q)) and np.all(np.isfinite(st.s))):
+            return "diverged"
+        return None
+
+    def advance(self, dt: float, bus: Bus) -> None:
+        u, Omega = bus["command"]
+        self.plant.step(dt, u, Omega)
+
+
+class VirtualLeaderBlock:
+    """Samples the analytic leader (true signals) at its rate and at the end of the run."""
+
+    name = "leader"
+    at_end = True
+
+    def __init__(self, leader: VirtualLeader, period_ticks: int) -> None:
+        self.leader = leader
+        self.period_ticks = period_ticks
+
+    def step(self, tick: int, t: float, bus: Bus) -> str | None:
+        bus["leader"] = self.leader.sample(t).at(0)
+        return None
+
+
+class IdealSensingBlock:
+    """Perfect feedback: each agent gets its own true state, its neighbours' and the leader's."""
+
+    name = "sensing"
+    at_end = False
+
+    def __init__(self, graph: Graph, period_ticks: int) -> None:
+        self.graph = graph
+        self.period_ticks = period_ticks
+
+    def step(self, tick: int, t: float, bus: Bus) -> str | None:
+        states: AgentStates = bus["agents"]
+        bus["sensed.agents"] = states
+        bus["sensed.neighbours"] = NeighbourData.ideal(self.graph, states)
+        bus["sensed.leader"] = LeaderSignals.broadcast(self.graph.n, *bus["leader"])
+        return None
+
+
+class FormationControlBlock:
+    """Evaluates the law (6)-(14) at the control rate and holds (u, Omega) for the plant."""
+
+    name = "control"
+    at_end = False
+
+    def __init__(self, law: FormationLaw, period_ticks: int) -> None:
+        self.law = law
+        self.period_ticks = period_ticks
+
+    def step(self, tick: int, t: float, bus: Bus) -> str | None:
+        out = self.law.evaluate(
+            bus["sensed.agents"], bus["sensed.neighbours"], bus["sensed.leader"]
+        )
+        bus["law"] = out
+        bus["command"] = (out.u, out.Omega)
+        if not (np.all(np.isfinite(out.u)) and np.all(np.isfinite(out.Omega))):
+            return "diverged"
+        return None
+
+
+class Recorder:
+    """Samples the truth and the held law outputs at the control rate and at the end.
+
+    With ``keep_series`` False only what the summary needs is kept (error norms and speeds).
+    """
+
+    name = "recorder"
+    at_end = True
+
+    def __init__(
+        self, d: Array, period_ticks: int, n_samples: int, physics_hz: float, keep_series: bool
+    ) -> None:
+        self.d = d
+        self.period_ticks = period_ticks
+        self.physics_hz = physics_hz
+        self.keep_series = keep_series
+        n, m = d.shape
+        k = n_samples
+        self.count = 0
+        self._last_tick = -1
+        self.t = np.zeros(k)
+        self.zeta_norm = np.zeros((k, n))
+        self.zeta_sum = np.zeros((k, m))
+        self.zeta_sq_sum = np.zeros(k)
+        self.s = np.zeros((k, n))
+        self.s_d = np.zeros((k, n))
+        if keep_series:
+            self.q = np.zeros((k, n, m))
+            self.q_des = np.zeros((k, n, m))
+            self.zeta = np.zeros((k, n, m))
+            self.zeta_g = np.zeros((k, n, m))
+            self.u = np.zeros((k, n))
+            self.pointing_error = np.zeros((k, n))
+            self.q_g = np.zeros((k, m))
+
+    def step(self, tick: int, t: float, bus: Bus) -> str | None:
+        if tick == self._last_tick or self.count >= len(self.t):
+            return None
+        self._last_tick = tick
+        k = self.count
+        states: AgentStates = bus["agents"]
+        q_g, _, _, R_g, _, _ = bus["leader"]
+        law = bus.get("law")
+        q_des = q_g + self.d @ R_g.T
+        zeta = states.q - q_des
+        self.t[k] = t
+        self.zeta_norm[k] = np.linalg.norm(zeta, axis=1)
+        self.zeta_sum[k] = zeta.sum(axis=0)
+        self.zeta_sq_sum[k] = float(np.einsum("na,na->", zeta, zeta))
+        self.s[k] = states.s
+        if law is not None:
+            self.s_d[k] = law.s_d
+        if self.keep_series:
+            self.q[k] = states.q
+            self.q_des[k] = q_des
+            self.zeta[k] = zeta
+            self.zeta_g[k] = zeta @ R_g
+            self.q_g[k] = q_g
+            if law is not None:
+                self.u[k] = law.u
+                pointing = np.einsum("nab,nb->na", states.R, states.v) - law.b_d
+                self.pointing_error[k] = np.linalg.norm(pointing, axis=1)
+        self.count += 1
+        return None

@@ -1,0 +1,205 @@
+"""Scenario -> runtime objects: graph, gains, offsets, leader, initial states, warnings.
+
+The checks here need the built objects: the graph (undirected, connected, beta_ij = beta_ji > 0
+exactly on edges), and Proposition 1, which needs the leader's speed envelope. Errors name the
+scenario field; warnings are returned for the CLI to print.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import yaml
+from numpy.typing import NDArray
+
+from testbed.errors import ScenarioError
+from testbed.formation import FormationLaw, Gains, Graph, GraphError, build_graph
+from testbed.formation.proposition1 import A1Check, check_proposition1
+from testbed.leaders import Circle, RoundedRectangle, StraightLine, VirtualLeader
+from testbed.scenario import (
+    CirclePath,
+    LinePath,
+    Scenario,
+    format_loc,
+    line_of,
+    read_scenario,
+    resolve_scenario_path,
+)
+from testbed.so_m import planar_rotation
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Built:
+    """Everything a run needs, derived once from a scenario."""
+
+    scenario: Scenario
+    graph: Graph
+    d: Array
+    gains: Gains
+    leader: VirtualLeader
+    q0: Array
+    s0: Array
+    R0: Array
+    v: Array
+    a1_checks: list[A1Check] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+    def law(self) -> FormationLaw:
+        """A fresh formation law for these gains."""
+        return FormationLaw(self.graph, self.d, self.gains)
+
+
+def _axes(values: tuple[float, ...], m: int) -> Array:
+    """A scalar gain on every axis, or the per-axis diagonal as given."""
+    return np.full(m, values[0]) if len(values) == 1 else np.asarray(values, dtype=float)
+
+
+def initial_rotation(heading_deg: float, pitch_deg: float, m: int) -> Array:
+    """R_i(0) with R_i(0) e1 pointing along heading (in the e1-e2 plane) and pitch (towards -e3).
+
+    For m = 3 (NED) this is the 3-2-1 yaw-pitch rotation with zero roll.
+    """
+    R = planar_rotation(math.radians(heading_deg), m)
+    if m >= 3 and pitch_deg:
+        t = math.radians(pitch_deg)
+        P = np.eye(m)
+        P[0, 0], P[0, 2], P[2, 0], P[2, 2] = math.cos(t), math.sin(t), -math.sin(t), math.cos(t)
+        R = R @ P
+    return R
+
+
+def build(scenario: Scenario, source: str, node: yaml.Node | None = None) -> Built:
+    """Build the runtime objects; raise ScenarioError naming the field on any inconsistency."""
+
+    def fail(loc: tuple, message: str) -> ScenarioError:
+        return ScenarioError(source, format_loc(loc), message, line_of(node, loc))
+
+    m = scenario.dimension
+    agents = scenario.agents
+    n = len(agents)
+    ids = [a.id for a in agents]
+    form = scenario.formation
+    beta_of_edge = _edge_betas(scenario, fail)
+    try:
+        graph = build_graph(ids, list(form.edges), beta_of_edge, m)
+    except GraphError as exc:
+        loc: tuple = ("formation", *_split_loc(exc.field))
+        if exc.field.startswith("agents"):
+            loc = _split_loc(exc.field)
+        raise fail(loc, exc.message) from None
+
+    d = np.array([a.offset_m for a in agents], dtype=float)
+    alpha = np.array([_axes(a.alpha, m) for a in agents])
+    inf = math.inf
+    lows = np.array([a.speed_limits_mps[0] if a.speed_limits_mps else -inf for a in agents])
+    highs = np.array([a.speed_limits_mps[1] if a.speed_limits_mps else inf for a in agents])
+    gains = Gains(
+        alpha=alpha,
+        gamma=np.array([a.gamma or form.gamma for a in agents], dtype=float),
+        eta=np.array([a.eta or form.eta for a in agents], dtype=float),
+        nu1=float(form.nu1),
+        nu2=float(form.nu2),
+        s_low=lows,
+        s_high=highs,
+        f_per_s=np.full(n, form.speed_model.f_per_s),
+        g_per_s=np.full(n, form.speed_model.g_per_s),
+    )
+    leader = make_leader(scenario)
+    q0 = np.array([a.initial.position_m for a in agents], dtype=float)
+    s0 = np.array([a.initial.speed_mps for a in agents], dtype=float)
+    R0 = np.array([initial_rotation(a.initial.heading_deg, a.initial.pitch_deg, m) for a in agents])
+    v = np.zeros((n, m))
+    v[:, 0] = 1.0
+
+    warnings: list[str] = []
+    if not np.any(alpha > 0):
+        warnings.append(
+            "every alpha_i is 0: no agent measures the leader's position, so only (O1) and (O2) "
+            "can hold; the shape forms but its offset from the leader is not controlled (O3)"
+        )
+    env_lo, env_hi = leader.speed_envelope(d, scenario.duration_s)
+    checks = check_proposition1(graph, alpha, gains.nu2, lows, highs, env_lo, env_hi)
+    warnings.extend(c.message() for c in checks if not c.guaranteed)
+    return Built(scenario, graph, d, gains, leader, q0, s0, R0, v, checks, warnings)
+
+
+def load_and_build(
+    name_or_path: str | None,
+    overrides: list[str] | None = None,
+    seed: int | None = None,
+    duration_s: float | None = None,
+) -> Built:
+    """Resolve, read, validate and build a scenario (a path, a shipped name, or the default)."""
+    path = resolve_scenario_path(name_or_path)
+    scenario, node = read_scenario(path, overrides, seed, duration_s)
+    return build(scenario, str(path), node)
+
+
+def make_leader(scenario: Scenario) -> VirtualLeader:
+    """The virtual leader of the scenario's ``leader.path``."""
+    m = scenario.dimension
+    path = scenario.leader.path
+    if isinstance(path, LinePath):
+        start = np.zeros(m) if path.start_m is None else np.asarray(path.start_m, dtype=float)
+        direction = np.eye(m)[0] if path.direction is None else np.asarray(path.direction)
+        return StraightLine(m, path.speed_mps, start, direction)
+    if isinstance(path, CirclePath):
+        return Circle(
+            m, path.speed_mps, path.radius_m, path.center_m, path.altitude_m, path.clockwise
+        )
+    return RoundedRectangle(
+        m,
+        path.speed_mps,
+        path.length_m,
+        path.width_m,
+        path.corner_radius_m,
+        path.center_m,
+        path.altitude_m,
+        path.clockwise,
+    )
+
+
+def _split_loc(text: str) -> tuple:
+    """'edges[2]' -> ('edges', 2); 'agents[1].id' -> ('agents', 1, 'id')."""
+    out: list = []
+    for part in text.replace("]", "").split("."):
+        name, *idx = part.split("[")
+        if name:
+            out.append(name)
+        out.extend(int(i) for i in idx)
+    return tuple(out)
+
+
+def _edge_betas(scenario: Scenario, fail) -> list[Array]:
+    """Per-axis beta of each edge; a per-edge map must be symmetric and cover exactly the edges."""
+    m = scenario.dimension
+    form = scenario.formation
+    if isinstance(form.beta, tuple):
+        return [_axes(form.beta, m) for _ in form.edges]
+    table = form.beta
+    edge_keys = {frozenset(e) for e in form.edges}
+    for i, row in table.items():
+        for j, value in row.items():
+            loc = ("formation", "beta", i, j)
+            if frozenset((i, j)) not in edge_keys:
+                raise fail(loc, f"beta is given for {i}-{j}, which is not an edge of the graph")
+            if len(value) not in (1, m):
+                raise fail(loc, f"has {len(value)} entries; give 1 or {m}")
+            back = table.get(j, {}).get(i)
+            if back is not None and not np.array_equal(_axes(back, m), _axes(value, m)):
+                raise fail(
+                    loc,
+                    f"beta_{i},{j} = {list(value)} but beta_{j},{i} = {list(back)}: "
+                    "the law needs beta_ij = beta_ji",
+                )
+    out = []
+    for k, (a, b) in enumerate(form.edges):
+        value = table.get(a, {}).get(b) or table.get(b, {}).get(a)
+        if value is None:
+            raise fail(("formation", "edges", k), f"edge {a}-{b} has no beta in formation.beta")
+        out.append(_axes(value, m))
+    return out

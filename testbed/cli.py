@@ -1,0 +1,156 @@
+"""The ``testbed`` command line (contract in DESIGN.md).
+
+Exit codes: 0 success; 1 a run ended badly (crashed, diverged); 2 bad input (scenario, arguments).
+Bad input never prints a traceback: one line ``error: FILE:LINE: FIELD: MESSAGE``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from testbed import __version__
+from testbed.build import load_and_build
+from testbed.errors import ScenarioError
+from testbed.scenario import DEFAULT_SCENARIO, resolve_scenario_path
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse's own usage errors: exit 2, no traceback
+        self.print_usage(sys.stderr)
+        print(f"error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="testbed", description="Multi-UAV formation-flight testbed.")
+    p.add_argument("--version", action="version", version=f"testbed {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    run = sub.add_parser("run", help="run one scenario and write its run directory")
+    run.add_argument(
+        "scenario",
+        nargs="?",
+        help=f"a YAML file or the name of a shipped scenario (default: {DEFAULT_SCENARIO})",
+    )
+    run.add_argument("--out", type=Path, help="run directory (default: runs/NAME[-k])")
+    run.add_argument("--force", action="store_true", help="replace an existing run directory")
+    run.add_argument("--seed", type=int, help="override the scenario seed")
+    run.add_argument("--duration", type=float, help="override duration_s (s)")
+    run.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="PATH=VALUE",
+        help="override a scenario field by dotted path, e.g. --set formation.gamma=2",
+    )
+    run.add_argument("--quiet", action="store_true", help="no progress bar or summary table")
+
+    val = sub.add_parser("validate", help="check scenarios without running them")
+    val.add_argument("scenarios", nargs="+", help="YAML files or shipped scenario names")
+    val.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE")
+    return p
+
+
+def _warn(messages: list[str], source: str) -> None:
+    for msg in messages:
+        print(f"warning: {source}: {msg}", file=sys.stderr)
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    code = EXIT_OK
+    for name in args.scenarios:
+        try:
+            built = load_and_build(name, args.overrides)
+        except ScenarioError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            code = EXIT_BAD_INPUT
+            continue
+        source = str(resolve_scenario_path(name))
+        _warn(built.warnings, source)
+        sc = built.scenario
+        print(
+            f"ok: {source}: '{sc.name}', plant {sc.plant}, m = {sc.dimension}, "
+            f"{len(sc.agents)} agents, {len(sc.formation.edges)} edges, {sc.duration_s:g} s"
+        )
+    return code
+
+
+def _default_out(name: str) -> Path:
+    base = Path("runs") / name
+    if not base.exists():
+        return base
+    k = 1
+    while (base.parent / f"{name}-{k}").exists():
+        k += 1
+    return base.parent / f"{name}-{k}"
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from testbed.runner import run_built, write_run_dir
+
+    try:
+        built = load_and_build(args.scenario, args.overrides, args.seed, args.duration)
+    except ScenarioError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    source = str(resolve_scenario_path(args.scenario))
+    _warn(built.warnings, source)
+    out_dir = args.out or _default_out(built.scenario.name)
+    if out_dir.exists() and not args.force:
+        print(
+            f"error: --out {out_dir}: the run directory exists; use --force to replace it",
+            file=sys.stderr,
+        )
+        return EXIT_BAD_INPUT
+    out = run_built(built, keep_series=True, progress=not args.quiet and sys.stderr.isatty())
+    write_run_dir(built, out, out_dir, force=args.force)
+    if not args.quiet:
+        _print_summary(out.summary, out_dir)
+    return EXIT_OK if out.summary["status"] == "completed" else EXIT_FAILED
+
+
+def _fmt(value: object, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def _print_summary(summary: dict, out_dir: Path) -> None:
+    s = summary
+    print(
+        f"{s['scenario']}: {s['status']} after {s['sim_time_s']:g} s simulated in "
+        f"{s['wall_time_s']:.2f} s ({_fmt(s['real_time_factor'], '.0f')}x real time), "
+        f"seed {s['seed']}"
+    )
+    head = f"{'agent':<12}{'rms |zeta| m':>14}{'steady m':>10}{'final m':>10}{'conv. s':>9}"
+    print(head + f"{'speed m/s':>16}")
+    for a in s["agents"][:20]:
+        speeds = f"{a['min_speed_mps']:.1f}-{a['max_speed_mps']:.1f}"
+        print(
+            f"{a['id']:<12}{_fmt(a['rms_position_error_m'], '.3f'):>14}"
+            f"{_fmt(a['rms_position_error_steady_m'], '.3f'):>10}"
+            f"{_fmt(a['final_position_error_m'], '.3g'):>10}"
+            f"{_fmt(a['converged_at_s'], '.1f'):>9}{speeds:>16}"
+        )
+    if len(s["agents"]) > 20:
+        print(f"... and {len(s['agents']) - 20} more agents (see summary.json)")
+    f = s["formation"]
+    print(
+        f"formation: rms |zeta| {_fmt(f['rms_position_error_m'], '.3f')} m, "
+        f"inter-agent rms {_fmt(f['rms_interagent_error_m'], '.3f')} m"
+    )
+    print(f"run directory: {out_dir}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``testbed`` console script."""
+    args = _parser().parse_args(argv)
+    handlers = {"run": cmd_run, "validate": cmd_validate}
+    try:
+        return handlers[args.command](args)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,1 @@
+"""Plants: the ideal extended unicycle on SO(m) (and, later, JSBSim aircraft)."""

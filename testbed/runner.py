@@ -1,0 +1,206 @@
+"""One run: wire the blocks for a built scenario, run the loop, and write the run directory.
+
+Run directory (contract, DESIGN.md): ``summary.json`` (schema ``testbed.summary/1``) and
+``timeseries.parquet`` (one row per agent per recorded sample). The directory is written under a
+temporary name beside the target and renamed when complete, so a reader never sees half a run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from testbed import __version__
+from testbed.blocks import (
+    FormationControlBlock,
+    IdealSensingBlock,
+    Recorder,
+    UnicyclePlantBlock,
+    VirtualLeaderBlock,
+)
+from testbed.build import Built
+from testbed.metrics import agent_metrics, interagent_rms, rms
+from testbed.plants.unicycle import UnicyclePlant, UnicycleState
+from testbed.sim import RunResult, Simulation
+
+SUMMARY_SCHEMA = "testbed.summary/1"
+
+
+@dataclass
+class RunOutput:
+    """The loop's result, its recorder and the summary dictionary."""
+
+    result: RunResult
+    recorder: Recorder
+    summary: dict[str, Any]
+
+
+def make_simulation(built: Built, keep_series: bool = True) -> tuple[Simulation, Recorder]:
+    """Wire plant, leader, sensing, control and recorder for a unicycle scenario."""
+    sc = built.scenario
+    control = sc.period_ticks(sc.rates_hz.control)
+    n_samples = sc.n_ticks // control + 1
+    plant = UnicyclePlant(
+        UnicycleState(built.q0, built.s0, built.R0),
+        built.v,
+        built.gains.f_per_s,
+        built.gains.g_per_s,
+    )
+    recorder = Recorder(built.d, control, n_samples, sc.rates_hz.physics, keep_series)
+    blocks = [
+        VirtualLeaderBlock(built.leader, control),
+        IdealSensingBlock(built.graph, control),
+        FormationControlBlock(built.law(), control),
+        recorder,
+    ]
+    sim = Simulation(sc.rates_hz.physics, sc.n_ticks, UnicyclePlantBlock(plant), blocks)
+    return sim, recorder
+
+
+def run_built(built: Built, keep_series: bool = True, progress: bool = False) -> RunOutput:
+    """Run a built scenario to its end (or its first failure) and summarise it."""
+    sim, recorder = make_simulation(built, keep_series)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=sim.n_ticks, unit="tick", desc=built.scenario.name, leave=False)
+    start = time.perf_counter()
+    try:
+        result = sim.run(progress=bar.update if bar is not None else None)
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - start
+    return RunOutput(result, recorder, summarise(built, result, recorder, wall))
+
+
+def summarise(built: Built, result: RunResult, rec: Recorder, wall_s: float) -> dict[str, Any]:
+    """The ``summary.json`` dictionary of the run-directory contract."""
+    sc = built.scenario
+    k = rec.count
+    t = rec.t[:k]
+    lows, highs = built.gains.s_low, built.gains.s_high
+    agents = []
+    for i, agent_id in enumerate(built.graph.ids):
+        row: dict[str, Any] = {"id": agent_id}
+        row.update(
+            agent_metrics(
+                t,
+                rec.zeta_norm[:k, i],
+                rec.s[:k, i],
+                float(lows[i]),
+                float(highs[i]),
+                sc.metrics.convergence_threshold_m,
+                sc.metrics.steady_after_s,
+            )
+        )
+        row["final_speed_error_mps"] = float(abs(rec.s[k - 1, i] - rec.s_d[k - 1, i]))
+        if rec.keep_series:
+            row["final_pointing_error"] = float(rec.pointing_error[k - 1, i])
+        row["packets_sent"] = None  # no network model in this plant: links are ideal
+        row["packets_received"] = None
+        agents.append(row)
+    zeta_all = rec.zeta_norm[:k]
+    return {
+        "schema": SUMMARY_SCHEMA,
+        "testbed_version": __version__,
+        "scenario": sc.name,
+        "seed": sc.seed,
+        "status": result.status,
+        "plant": sc.plant,
+        "dimension": sc.dimension,
+        "n_agents": built.graph.n,
+        "sim_time_s": result.sim_time_s,
+        "duration_s": sc.duration_s,
+        "wall_time_s": wall_s,
+        "real_time_factor": result.sim_time_s / wall_s if wall_s > 0 else None,
+        "agents": agents,
+        "formation": {
+            "rms_position_error_m": float(rms(zeta_all.ravel())) if k else None,
+            "rms_interagent_error_m": interagent_rms(
+                rec.zeta_sq_sum[:k], rec.zeta_sum[:k], built.graph.n
+            ),
+        },
+        "blocks": result.fire_counts,
+        "warnings": list(built.warnings),
+    }
+
+
+WALL_CLOCK_FIELDS = ("wall_time_s", "real_time_factor")
+
+
+def timeseries_table(built: Built, rec: Recorder) -> pa.Table:
+    """One row per agent per sample: time, agent and the recorded quantities (see DESIGN.md)."""
+    k, n = rec.count, built.graph.n
+    m = built.scenario.dimension
+    cols: dict[str, Any] = {
+        "time_s": np.repeat(rec.t[:k], n),
+        "agent": pa.array(np.tile(np.array(built.graph.ids, dtype=object), k), pa.string()),
+    }
+    vectors = {"q_m": rec.q, "q_des_m": rec.q_des, "zeta_m": rec.zeta, "zeta_g_m": rec.zeta_g}
+    for name, arr in vectors.items():
+        flat = arr[:k].reshape(k * n, m)
+        stem = name.removesuffix("_m")
+        for a in range(m):
+            cols[f"{stem}_{a + 1}_m"] = flat[:, a]
+    cols["zeta_norm_m"] = rec.zeta_norm[:k].ravel()
+    cols["s_mps"] = rec.s[:k].ravel()
+    cols["s_d_mps"] = rec.s_d[:k].ravel()
+    cols["u_mps"] = rec.u[:k].ravel()
+    cols["pointing_error"] = rec.pointing_error[:k].ravel()
+    q_g = np.repeat(rec.q_g[:k], n, axis=0)
+    for a in range(m):
+        cols[f"q_g_{a + 1}_m"] = q_g[:, a]
+    return pa.table(cols)
+
+
+def write_run_dir(built: Built, out: RunOutput, out_dir: Path, force: bool = False) -> Path:
+    """Write summary.json and timeseries.parquet to ``out_dir`` atomically (temp dir + rename)."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not force:
+        raise FileExistsError(str(out_dir))
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out_dir.parent / f".{out_dir.name}.tmp-{os.getpid()}"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir()
+    try:
+        with open(tmp / "summary.json", "w", encoding="utf-8") as fh:
+            json.dump(_finite(out.summary), fh, indent=2, allow_nan=False, default=_json_default)
+            fh.write("\n")
+        if out.recorder.keep_series:
+            pq.write_table(timeseries_table(built, out.recorder), tmp / "timeseries.parquet")
+        if out_dir.exists():
+            shutil.rmtree(out_dir)
+        tmp.rename(out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir
+
+
+def _finite(value: Any) -> Any:
+    """Replace NaN and infinities (a diverged run's metrics) by None, recursively."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    if isinstance(value, float | np.floating) and not np.isfinite(value):
+        return None
+    return value
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")

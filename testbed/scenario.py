@@ -1,0 +1,510 @@
+"""Scenarios: YAML -> a typed, frozen, validated :class:`Scenario`.
+
+Every model rejects unknown keys, NaN and infinities (except where a field documents ``.inf``),
+and booleans or strings where a number is expected. Errors become one :class:`ScenarioError` that
+names the file, the field path and the YAML line. Checks that need more than one field (vector
+lengths against ``dimension``, rates that divide the physics rate, speed limits) live in
+:func:`check_fields`; checks that need the built objects (graph, Proposition 1) live in
+:mod:`testbed.build`.
+
+Frames: positions and offsets follow the paper. ``initial.position_m`` is in E (NED for m = 3:
+north, east, down, metres); ``offset_m`` is d_i in the leader frame B_g (forward, right, down).
+"""
+
+from __future__ import annotations
+
+import math
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
+
+from testbed.errors import ScenarioError
+
+# ---------------------------------------------------------------------------------------------
+# Field types
+
+
+def _number(value: Any) -> Any:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"expected a number, got {_show(value)}")
+    return value
+
+
+def _gain(value: Any) -> Any:
+    """A gain is a scalar (same on every axis) or a per-axis list; both become a tuple."""
+    if isinstance(value, list | tuple):
+        return tuple(value)
+    return (value,)
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+Num = Annotated[float, BeforeValidator(_number)]
+Pos = Annotated[float, BeforeValidator(_number), Field(gt=0)]
+NonNeg = Annotated[float, BeforeValidator(_number), Field(ge=0)]
+Coord = Annotated[float, BeforeValidator(_number), Field(ge=-1e7, le=1e7)]
+SpeedMps = Annotated[float, BeforeValidator(_number), Field(gt=0, le=1000)]
+GainValue = Annotated[float, BeforeValidator(_number), Field(ge=0, le=1e9)]
+PosGainValue = Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e9)]
+Gain = Annotated[tuple[GainValue, ...], BeforeValidator(_gain), Field(min_length=1)]
+PosGain = Annotated[tuple[PosGainValue, ...], BeforeValidator(_gain), Field(min_length=1)]
+Limit = Annotated[float, Field(allow_inf_nan=True), BeforeValidator(_number)]
+RateHz = Annotated[float, BeforeValidator(_number), Field(gt=0, le=100000)]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+# ---------------------------------------------------------------------------------------------
+# Sections
+
+
+class Rates(_Model):
+    """Block rates (Hz). Each must divide ``physics`` into a whole number of ticks."""
+
+    physics: RateHz = 120.0
+    control: RateHz = 10.0
+    autopilot: RateHz | None = None
+    gps: RateHz | None = None
+    network: RateHz | None = None
+
+
+class Origin(_Model):
+    """Geodetic origin of the local NED frame E (used by aircraft and telemetry)."""
+
+    lat_deg: Annotated[float, BeforeValidator(_number), Field(ge=-90, le=90)] = 0.0
+    lon_deg: Annotated[float, BeforeValidator(_number), Field(ge=-180, le=180)] = 0.0
+    alt_m: Annotated[float, BeforeValidator(_number), Field(ge=-500, le=20000)] = 0.0
+
+
+class LinePath(_Model):
+    """A straight line at constant speed from ``start_m`` along ``direction`` (both in E)."""
+
+    type: Literal["line"]
+    speed_mps: SpeedMps
+    start_m: list[Coord] | None = None
+    direction: list[Num] | None = None
+
+
+class CirclePath(_Model):
+    """A horizontal circle (e1-e2 plane) at ``altitude_m``; starts due west of the centre."""
+
+    type: Literal["circle"]
+    speed_mps: SpeedMps
+    radius_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)]
+    center_m: tuple[Coord, Coord] = (0.0, 0.0)
+    altitude_m: Coord = 0.0
+    clockwise: bool = True
+
+
+class RectanglePath(_Model):
+    """A horizontal rounded rectangle: ``length_m`` north-south by ``width_m`` east-west."""
+
+    type: Literal["rectangle"]
+    speed_mps: SpeedMps
+    length_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)]
+    width_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)]
+    corner_radius_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)] = 50.0
+    center_m: tuple[Coord, Coord] = (0.0, 0.0)
+    altitude_m: Coord = 0.0
+    clockwise: bool = True
+
+
+Path_ = Annotated[LinePath | CirclePath | RectanglePath, Field(discriminator="type")]
+
+
+class Leader(_Model):
+    """The leader. ``virtual``: analytic motion along ``path``."""
+
+    kind: Literal["virtual"] = "virtual"
+    path: Path_
+
+
+class Initial(_Model):
+    """Initial condition in E: position (m), speed (m/s), heading and pitch of R_i v_i (deg)."""
+
+    position_m: list[Coord]
+    speed_mps: SpeedMps
+    heading_deg: Annotated[float, BeforeValidator(_number), Field(ge=-360, le=360)] = 0.0
+    pitch_deg: Annotated[float, BeforeValidator(_number), Field(ge=-90, le=90)] = 0.0
+
+
+class Agent(_Model):
+    """One follower agent i."""
+
+    id: Annotated[str, Field(pattern=r"^[A-Za-z0-9_.\-]+$", min_length=1, max_length=64)]
+    offset_m: list[Coord]
+    initial: Initial
+    alpha: Gain = (0.0,)
+    speed_limits_mps: tuple[Limit, Limit] | None = None
+    gamma: Pos | None = None
+    eta: Pos | None = None
+
+
+class SpeedModel(_Model):
+    """The speed dynamics (2) assumed by (13): s_dot = f_per_s * s + g_per_s * u (1/s)."""
+
+    f_per_s: Annotated[float, BeforeValidator(_number), Field(ge=-1000, le=1000)] = -0.4
+    g_per_s: Annotated[float, BeforeValidator(_number), Field(ge=-1000, le=1000)] = 0.4
+
+
+class Formation(_Model):
+    """The law's graph and gains (Sec. III); ``beta`` is scalar, per-axis, or a map per edge."""
+
+    edges: list[tuple[str, str]] = []
+    beta: PosGain | dict[str, dict[str, PosGain]] = (1.0,)
+    gamma: Pos = 1.0
+    eta: Pos = 0.0003
+    nu1: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e12)] = 250000.0
+    nu2: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e12)] = 1.0
+    speed_model: SpeedModel = SpeedModel()
+
+
+class Metrics(_Model):
+    """How the summary judges a run."""
+
+    convergence_threshold_m: Pos = 10.0
+    steady_after_s: NonNeg = 60.0
+
+
+class Scenario(_Model):
+    """A whole scenario. See ``scenarios/*.yaml`` and DESIGN.md for the field contract."""
+
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_.\-]+$", min_length=1, max_length=100)]
+    description: str = ""
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1, strict=True)] = 1
+    duration_s: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)]
+    plant: Literal["unicycle"]
+    dimension: Annotated[int, Field(ge=2, le=64, strict=True)] = 3
+    rates_hz: Rates = Rates()
+    origin: Origin = Origin()
+    leader: Leader
+    agents: Annotated[list[Agent], Field(min_length=1, max_length=100000)]
+    formation: Formation = Formation()
+    metrics: Metrics = Metrics()
+
+    # Derived quantities -----------------------------------------------------------------------
+
+    def period_ticks(self, rate_hz: float) -> int:
+        """Physics ticks per period of a block at ``rate_hz`` (checked to divide exactly)."""
+        return round(self.rates_hz.physics / rate_hz)
+
+    @property
+    def dt_s(self) -> float:
+        """The physics step (s)."""
+        return 1.0 / self.rates_hz.physics
+
+    @property
+    def n_ticks(self) -> int:
+        """Number of physics ticks in the run."""
+        return round(self.duration_s * self.rates_hz.physics)
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate mapping keys (PyYAML silently keeps the last one)."""
+
+
+def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False) -> Any:
+    seen: set[Any] = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key '{key}'", key_node.start_mark
+            )
+        seen.add(key)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def shipped_scenarios() -> Path:
+    """The folder of scenarios installed with the package."""
+    return Path(str(resources.files("testbed.scenarios")))
+
+
+DEFAULT_SCENARIO = "unicycle_m3"
+
+
+def resolve_scenario_path(name_or_path: str | None) -> Path:
+    """A path as given, or the name of a shipped scenario (``unicycle_m3``), or the default."""
+    if name_or_path is None:
+        return shipped_scenarios() / f"{DEFAULT_SCENARIO}.yaml"
+    path = Path(name_or_path)
+    if path.exists() or path.suffix in (".yaml", ".yml") or "/" in name_or_path:
+        return path
+    shipped = shipped_scenarios() / f"{name_or_path}.yaml"
+    return shipped if shipped.exists() else path
+
+
+def load_yaml(path: Path) -> tuple[Any, yaml.Node | None]:
+    """Read a YAML file into plain data and its node tree (for line numbers)."""
+    source = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(source, None, "file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(source, None, f"cannot read file: {exc}") from None
+    try:
+        data = yaml.load(text, Loader=_UniqueKeyLoader)
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        line = mark.line + 1 if mark is not None else None
+        problem = exc.problem or exc.context or "invalid YAML"
+        raise ScenarioError(source, None, f"YAML syntax error: {problem}", line) from None
+    except yaml.YAMLError as exc:
+        raise ScenarioError(source, None, f"YAML syntax error: {exc}") from None
+    return data, node
+
+
+def read_scenario(
+    path: str | Path,
+    overrides: list[str] | None = None,
+    seed: int | None = None,
+    duration_s: float | None = None,
+) -> tuple[Scenario, yaml.Node | None]:
+    """Load, override (``--set path=value``), validate and field-check a scenario file.
+
+    Returns the scenario and the YAML node tree (for line numbers in later errors).
+    """
+    path = Path(path)
+    source = str(path)
+    data, node = load_yaml(path)
+    if not isinstance(data, dict):
+        raise ScenarioError(source, None, "a scenario must be a YAML mapping of fields")
+    data.setdefault("name", path.stem)
+    for item in overrides or []:
+        apply_override(data, item)
+    if seed is not None:
+        data["seed"] = seed
+    if duration_s is not None:
+        data["duration_s"] = duration_s
+    scenario = validate_data(data, source, node)
+    check_fields(scenario, source, node)
+    return scenario, node
+
+
+def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scenario:
+    """:func:`read_scenario` without the node tree."""
+    return read_scenario(path, overrides)[0]
+
+
+def validate_data(data: dict[str, Any], source: str, node: yaml.Node | None = None) -> Scenario:
+    """Validate plain data into a Scenario; the first pydantic error becomes a ScenarioError."""
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors(include_url=False)[0]
+        loc = _clean_loc(err["loc"])
+        message = _message(err)
+        more = len(exc.errors()) - 1
+        if more:
+            message += f" (and {more} more problem{'s' if more > 1 else ''})"
+        raise ScenarioError(source, format_loc(loc), message, line_of(node, loc)) from None
+
+
+def _clean_loc(loc: tuple[Any, ...]) -> tuple[Any, ...]:
+    """Drop pydantic's union-member and validator tags from an error location."""
+    type_tags = {"float", "int", "str", "bool", "tuple", "list", "dict"}
+    path_tags = {"line", "circle", "rectangle"}
+    out: list[Any] = []
+    for part in loc:
+        if isinstance(part, str) and (
+            "[" in part or part.startswith("function-") or part in type_tags
+        ):
+            continue
+        if isinstance(part, str) and part in path_tags and out and out[-1] == "path":
+            continue
+        out.append(part)
+    return tuple(out)
+
+
+def _message(err: dict[str, Any]) -> str:
+    kind = err["type"]
+    msg = str(err["msg"])
+    if kind == "extra_forbidden":
+        return "unknown field (check the spelling; see the scenario reference in DESIGN.md)"
+    if kind == "missing":
+        return "required field is missing"
+    if kind == "value_error":
+        msg = msg.removeprefix("Value error, ")
+    return msg[0].lower() + msg[1:] if msg else msg
+
+
+def format_loc(loc: tuple[Any, ...]) -> str:
+    """('agents', 0, 'alpha', 1) -> 'agents[0].alpha[1]'."""
+    text = ""
+    for part in loc:
+        if isinstance(part, int):
+            text += f"[{part}]"
+        else:
+            text += ("." if text else "") + str(part)
+    return text or "(top level)"
+
+
+def line_of(node: yaml.Node | None, loc: tuple[Any, ...]) -> int | None:
+    """1-based YAML line of the deepest node along ``loc`` that exists in the file."""
+    if node is None:
+        return None
+    for part in loc:
+        child = None
+        if isinstance(node, yaml.MappingNode):
+            child = next((v for k, v in node.value if k.value == str(part)), None)
+        elif isinstance(node, yaml.SequenceNode) and isinstance(part, int):
+            child = node.value[part] if 0 <= part < len(node.value) else None
+        if child is None:
+            break
+        node = child
+    return node.start_mark.line + 1
+
+
+def apply_override(data: dict[str, Any], item: str) -> None:
+    """Apply one ``path=value`` override in place. ``value`` is parsed as YAML.
+
+    Path segments are mapping keys, list indices, or agent ids for the ``agents`` list
+    (``agents.uav1.alpha=0``). The last key may be new (a field the file leaves at its default).
+    """
+    if "=" not in item:
+        raise ScenarioError("--set", item, "expected PATH=VALUE, e.g. duration_s=60")
+    path, text = item.split("=", 1)
+    parts = path.strip().split(".")
+    if not all(parts):
+        raise ScenarioError("--set", path, "empty path segment")
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError("--set", path, f"value is not valid YAML: {exc}") from None
+    target: Any = data
+    for k, part in enumerate(parts):
+        last = k == len(parts) - 1
+        where = ".".join(parts[: k + 1])
+        if isinstance(target, list):
+            index = _list_index(target, part)
+            if index is None:
+                raise ScenarioError("--set", where, f"no list entry '{part}' (index or agent id)")
+            if last:
+                target[index] = value
+            else:
+                target = target[index]
+        elif isinstance(target, dict):
+            if last:
+                target[part] = value
+            elif part not in target or target[part] is None:
+                target[part] = {}
+                target = target[part]
+            else:
+                target = target[part]
+        else:
+            raise ScenarioError("--set", where, "cannot descend into a scalar value")
+
+
+def _list_index(items: list[Any], part: str) -> int | None:
+    if part.lstrip("-").isdigit():
+        index = int(part)
+        return index if -len(items) <= index < len(items) else None
+    for i, entry in enumerate(items):
+        if isinstance(entry, dict) and entry.get("id") == part:
+            return i
+    return None
+
+
+# ---------------------------------------------------------------------------------------------
+# Cross-field checks
+
+
+def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None) -> None:
+    """Checks that relate fields: vector lengths vs ``dimension``, rates, duration, limits."""
+
+    def fail(loc: tuple[Any, ...], message: str) -> None:
+        raise ScenarioError(source, format_loc(loc), message, line_of(node, loc))
+
+    m = scenario.dimension
+    rates = scenario.rates_hz
+    for name in ("control", "autopilot", "gps", "network"):
+        rate = getattr(rates, name)
+        if rate is None:
+            continue
+        ratio = rates.physics / rate
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+            fail(
+                ("rates_hz", name),
+                f"{rate:g} Hz does not divide the physics rate {rates.physics:g} Hz "
+                "into a whole number of ticks",
+            )
+    ticks = scenario.duration_s * rates.physics
+    control_ticks = scenario.period_ticks(rates.control)
+    if abs(ticks - round(ticks)) > 1e-6 or round(ticks) % control_ticks:
+        fail(
+            ("duration_s",),
+            f"{scenario.duration_s:g} s is not a whole number of control periods "
+            f"({1 / rates.control:g} s)",
+        )
+
+    path = scenario.leader.path
+    if isinstance(path, LinePath):
+        for key in ("start_m", "direction"):
+            vec = getattr(path, key)
+            if vec is not None and len(vec) != m:
+                fail(("leader", "path", key), f"has {len(vec)} entries, dimension is {m}")
+        if path.direction is not None and math.hypot(*path.direction) == 0:
+            fail(("leader", "path", "direction"), "must not be the zero vector")
+    else:
+        if m == 2 and path.altitude_m != 0:
+            fail(("leader", "path", "altitude_m"), "needs dimension >= 3 (the plane is e1-e2)")
+        if isinstance(path, RectanglePath):
+            limit = min(path.length_m, path.width_m) / 2
+            if path.corner_radius_m > limit:
+                fail(
+                    ("leader", "path", "corner_radius_m"),
+                    f"{path.corner_radius_m:g} m exceeds half the shorter side ({limit:g} m)",
+                )
+
+    if isinstance(scenario.formation.beta, tuple) and len(scenario.formation.beta) not in (1, m):
+        fail(("formation", "beta"), f"has {len(scenario.formation.beta)} entries; give 1 or {m}")
+    if scenario.formation.speed_model.g_per_s == 0:
+        fail(("formation", "speed_model", "g_per_s"), "must be non-zero (g_i maps to R \\ {0})")
+
+    for k, agent in enumerate(scenario.agents):
+        base = ("agents", k)
+        for key, vec in (
+            ("offset_m", agent.offset_m),
+            ("initial.position_m", agent.initial.position_m),
+        ):
+            if len(vec) != m:
+                fail((*base, *key.split(".")), f"has {len(vec)} entries, dimension is {m}")
+        if len(agent.alpha) not in (1, m):
+            fail((*base, "alpha"), f"has {len(agent.alpha)} entries; give 1 or {m}")
+        if m == 2 and agent.initial.pitch_deg != 0:
+            fail((*base, "initial", "pitch_deg"), "needs dimension >= 3")
+        limits = agent.speed_limits_mps
+        if limits is not None:
+            lo, hi = limits
+            if math.isnan(lo) or math.isnan(hi):
+                fail((*base, "speed_limits_mps"), "limits must be numbers, not NaN")
+            if not lo < hi:
+                fail((*base, "speed_limits_mps"), f"lower limit {lo:g} must be below upper {hi:g}")
+            if lo == math.inf or hi == -math.inf:
+                fail((*base, "speed_limits_mps"), "use -.inf for no lower and .inf for no upper")
+            if math.isfinite(lo) and lo < 0:
+                fail((*base, "speed_limits_mps"), f"lower limit {lo:g} must be >= 0")
+            s0 = agent.initial.speed_mps
+            if not lo < s0 < hi:
+                fail(
+                    (*base, "initial", "speed_mps"),
+                    f"{s0:g} m/s is outside speed_limits_mps ({lo:g}, {hi:g}); the theory needs "
+                    "s_i(0) in S_i",
+                )

@@ -1,0 +1,112 @@
+"""The lockstep, multi-rate loop: the one place where simulated time advances.
+
+Time is an integer tick count at the physics rate; t = tick / physics_hz is computed afresh each
+tick (never accumulated). A block fires on ticks that are multiples of its period (a whole number
+of ticks, checked when built), so a block at rate r fires exactly duration * r times, at
+t = 0, 1/r, ..., duration - 1/r; its outputs are held on the bus until it fires again. Blocks with
+``at_end`` fire once more at t = duration (recorders sample the final state). The plant publishes
+its state at the start of every tick and is advanced at the end of it with whatever the blocks
+left on the bus.
+
+Order within a tick: plant.publish, then blocks in the order given, then plant.advance.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+Bus = dict[str, Any]
+
+
+class Block(Protocol):
+    """A sampled block: state of its own, inputs and outputs through the bus."""
+
+    name: str
+    period_ticks: int
+    at_end: bool
+
+    def step(self, tick: int, t: float, bus: Bus) -> str | None:
+        """Fire at tick (time t, s). Return None, or a run status that ends the run."""
+
+
+class Plant(Protocol):
+    """The continuous part, advanced every physics tick."""
+
+    def publish(self, t: float, bus: Bus) -> str | None:
+        """Put the state at time t on the bus; return a status (e.g. 'diverged') to stop."""
+
+    def advance(self, dt: float, bus: Bus) -> None:
+        """Integrate over [t, t + dt) with the held commands on the bus."""
+
+
+@dataclass
+class RunResult:
+    """How the loop ended. ``status`` is 'completed' or the first status a block raised."""
+
+    status: str
+    ticks: int
+    sim_time_s: float
+    fire_counts: dict[str, int] = field(default_factory=dict)
+
+
+def period_in_ticks(physics_hz: float, rate_hz: float) -> int:
+    """The period of a block at rate_hz in physics ticks; ValueError if it does not divide."""
+    ratio = physics_hz / rate_hz
+    k = round(ratio)
+    if k < 1 or abs(ratio - k) > 1e-9:
+        raise ValueError(f"{rate_hz:g} Hz does not divide the physics rate {physics_hz:g} Hz")
+    return k
+
+
+class Simulation:
+    """Run a plant and blocks in lockstep for n_ticks physics ticks."""
+
+    def __init__(
+        self, physics_hz: float, n_ticks: int, plant: Plant, blocks: Sequence[Block]
+    ) -> None:
+        self.physics_hz = float(physics_hz)
+        self.dt = 1.0 / self.physics_hz
+        self.n_ticks = int(n_ticks)
+        self.plant = plant
+        self.blocks = list(blocks)
+        self.bus: Bus = {}
+
+    def run(self, progress: Callable[[int], None] | None = None) -> RunResult:
+        """Run to the end or to the first non-None status. ``progress(ticks)`` is called now and
+        then with the number of ticks done since the last call."""
+        counts = {b.name: 0 for b in self.blocks}
+        bus, plant, blocks = self.bus, self.plant, self.blocks
+        status = "completed"
+        report_every = max(1, self.n_ticks // 200)
+        tick = 0
+        for tick in range(self.n_ticks):
+            t = tick / self.physics_hz
+            stop = plant.publish(t, bus)
+            if stop is None:
+                for b in blocks:
+                    if tick % b.period_ticks == 0:
+                        counts[b.name] += 1
+                        stop = b.step(tick, t, bus)
+                        if stop is not None:
+                            break
+            if stop is not None:
+                status = stop
+                break
+            plant.advance(self.dt, bus)
+            if progress is not None and (tick + 1) % report_every == 0:
+                progress(report_every)
+        else:
+            tick = self.n_ticks
+        # Final sample at the end time (or at the tick where the run stopped).
+        t = tick / self.physics_hz
+        if status == "completed":
+            stop = plant.publish(t, bus)
+            if stop is not None:
+                status = stop
+        for b in blocks:
+            if b.at_end:
+                counts[b.name] += 1
+                b.step(tick, t, bus)
+        return RunResult(status=status, ticks=tick, sim_time_s=t, fire_counts=counts)

@@ -1,0 +1,87 @@
+"""Small geometry on SO(m) shared by the plants and the leaders.
+
+``expm_so`` is the exponential map so(m) -> SO(m), batched over a leading axis: closed forms for
+m = 2 (a planar rotation) and m = 3 (Rodrigues' formula), ``scipy.linalg.expm`` otherwise. The
+result is orthogonal to rounding error, so products of exponentials stay on SO(m).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+def expm_so(W: Array) -> Array:
+    """exp(W) for skew-symmetric W of shape (..., m, m)."""
+    W = np.asarray(W, dtype=float)
+    m = W.shape[-1]
+    if m == 2:
+        a = W[..., 1, 0]
+        c, s = np.cos(a), np.sin(a)
+        out = np.empty(W.shape)
+        out[..., 0, 0], out[..., 0, 1] = c, -s
+        out[..., 1, 0], out[..., 1, 1] = s, c
+        return out
+    if m == 3:
+        w = np.stack([W[..., 2, 1], W[..., 0, 2], W[..., 1, 0]], axis=-1)
+        theta = np.sqrt(np.einsum("...i,...i->...", w, w))
+        # sin(t)/t and (1 - cos t)/t^2 = sinc(t/2)^2 / 2, both exact at t = 0 via np.sinc.
+        a = np.sinc(theta / np.pi)[..., None, None]
+        b = 0.5 * np.sinc(theta / (2 * np.pi))[..., None, None] ** 2
+        return np.eye(3) + a * W + b * (W @ W)
+    return scipy.linalg.expm(W)
+
+
+def planar_rotation(psi: Array, m: int) -> Array:
+    """Rotation by psi (rad) in the e1-e2 plane of R^m, identity on the other axes; (..., m, m).
+
+    For m = 3 in NED this is a yaw of psi about the down axis (north towards east).
+    """
+    psi = np.asarray(psi, dtype=float)
+    out = np.zeros((*psi.shape, m, m))
+    out[..., range(m), range(m)] = 1.0
+    c, s = np.cos(psi), np.sin(psi)
+    out[..., 0, 0], out[..., 0, 1] = c, -s
+    out[..., 1, 0], out[..., 1, 1] = s, c
+    return out
+
+
+def plane_generator(m: int) -> Array:
+    """J with planar_rotation(psi)' = planar_rotation(psi) @ J: J[1,0] = 1, J[0,1] = -1."""
+    J = np.zeros((m, m))
+    J[1, 0], J[0, 1] = 1.0, -1.0
+    return J
+
+
+def rotation_taking_e1_to(c: Array) -> Array:
+    """A rotation R in SO(m) with R e1 = c / ||c||.
+
+    For m = 3 it is the 3-2-1 (yaw, pitch) rotation with zero roll, the convention of Sec. VI for
+    R_g; in other dimensions it is the smallest rotation, in the plane of e1 and c.
+    """
+    c = np.asarray(c, dtype=float)
+    c = c / np.linalg.norm(c)
+    m = len(c)
+    if m == 3:
+        psi = np.arctan2(c[1], c[0])
+        theta = np.arcsin(np.clip(-c[2], -1.0, 1.0))
+        cp, sp_, ct, st = np.cos(psi), np.sin(psi), np.cos(theta), np.sin(theta)
+        Rz = np.array([[cp, -sp_, 0.0], [sp_, cp, 0.0], [0.0, 0.0, 1.0]])
+        Ry = np.array([[ct, 0.0, st], [0.0, 1.0, 0.0], [-st, 0.0, ct]])
+        return Rz @ Ry
+    e1 = np.zeros(m)
+    e1[0] = 1.0
+    w = c - c[0] * e1
+    sin_a = np.linalg.norm(w)
+    if sin_a < 1e-15:
+        return np.eye(m) if c[0] > 0 else planar_rotation(np.pi, m)
+    w = w / sin_a
+    cos_a = c[0]
+    return (
+        np.eye(m)
+        + (cos_a - 1.0) * (np.outer(e1, e1) + np.outer(w, w))
+        + sin_a * (np.outer(w, e1) - np.outer(e1, w))
+    )
