@@ -42,15 +42,15 @@ class UnicyclePlantBlock:
 
     def publish(self, t: float, bus: Bus) -> str | None:
         st = self.plant.state
-        states = AgentStates(q=st.q, q_dot=self.plant.velocity(), s=st.s, R=st.R, v=self.plant.v)
-        bus["agents"] = states
-        if not (np.all(np.isfinite(st.q)) and np.all(np.isfinite(st.s))):
+        bus["agents"] = AgentStates(q=st.q, q_dot=self.plant.q_dot, s=st.s, R=st.R, v=self.plant.v)
+        if not (np.isfinite(st.q).all() and np.isfinite(st.s).all()):
             return "diverged"
         return None
 
-    def advance(self, dt: float, bus: Bus) -> None:
+    def advance(self, dt: float, steps: int, bus: Bus) -> tuple[int, str | None]:
         u, Omega = bus["command"]
-        self.plant.step(dt, u, Omega)
+        self.plant.advance(dt, steps, u, Omega)
+        return steps, None  # a non-finite state is caught when it is next published
 
 
 class VirtualLeaderBlock:

@@ -28,6 +28,8 @@ from testbed.blocks import (
     VirtualLeaderBlock,
 )
 from testbed.build import Built
+from testbed.formation import FormationLaw
+from testbed.leaders import VirtualLeader
 from testbed.metrics import agent_metrics, interagent_rms, rms
 from testbed.plants.unicycle import UnicyclePlant, UnicycleState
 from testbed.sim import RunResult, Simulation
@@ -47,23 +49,39 @@ class RunOutput:
 def make_simulation(built: Built, keep_series: bool = True) -> tuple[Simulation, Recorder]:
     """Wire plant, leader, sensing, control and recorder for a unicycle scenario."""
     sc = built.scenario
-    control = sc.period_ticks(sc.rates_hz.control)
-    n_samples = sc.n_ticks // control + 1
-    plant = UnicyclePlant(
+    return unicycle_simulation(
+        built.law(),
+        built.leader,
         UnicycleState(built.q0, built.s0, built.R0),
         built.v,
-        built.gains.f_per_s,
-        built.gains.g_per_s,
+        physics_hz=sc.rates_hz.physics,
+        control_ticks=sc.period_ticks(sc.rates_hz.control),
+        n_ticks=sc.n_ticks,
+        keep_series=keep_series,
     )
-    recorder = Recorder(built.d, control, n_samples, sc.rates_hz.physics, keep_series)
+
+
+def unicycle_simulation(
+    law: FormationLaw,
+    leader: VirtualLeader,
+    initial: UnicycleState,
+    v: np.ndarray,
+    physics_hz: float,
+    control_ticks: int,
+    n_ticks: int,
+    keep_series: bool = True,
+) -> tuple[Simulation, Recorder]:
+    """The unicycle loop from its parts: the law's speed model is also the plant's (2)."""
+    gains = law.gains
+    plant = UnicyclePlant(initial, v, gains.f_per_s, gains.g_per_s)
+    recorder = Recorder(law.d, control_ticks, n_ticks // control_ticks + 1, physics_hz, keep_series)
     blocks = [
-        VirtualLeaderBlock(built.leader, control),
-        IdealSensingBlock(built.graph, control),
-        FormationControlBlock(built.law(), control),
+        VirtualLeaderBlock(leader, control_ticks),
+        IdealSensingBlock(law.graph, control_ticks),
+        FormationControlBlock(law, control_ticks),
         recorder,
     ]
-    sim = Simulation(sc.rates_hz.physics, sc.n_ticks, UnicyclePlantBlock(plant), blocks)
-    return sim, recorder
+    return Simulation(physics_hz, n_ticks, UnicyclePlantBlock(plant), blocks), recorder
 
 
 def run_built(built: Built, keep_series: bool = True, progress: bool = False) -> RunOutput:

@@ -4,11 +4,13 @@ Time is an integer tick count at the physics rate; t = tick / physics_hz is comp
 tick (never accumulated). A block fires on ticks that are multiples of its period (a whole number
 of ticks, checked when built), so a block at rate r fires exactly duration * r times, at
 t = 0, 1/r, ..., duration - 1/r; its outputs are held on the bus until it fires again. Blocks with
-``at_end`` fire once more at t = duration (recorders sample the final state). The plant publishes
-its state at the start of every tick and is advanced at the end of it with whatever the blocks
-left on the bus.
+``at_end`` fire once more at t = duration (recorders sample the final state).
 
-Order within a tick: plant.publish, then blocks in the order given, then plant.advance.
+Order within a tick where any block fires: plant.publish (the state at t), then the due blocks in
+the order given. Then the plant is advanced, with whatever the blocks left on the bus, over the
+whole stretch of ticks until the next tick where a block fires: physics still steps at the
+physics rate inside ``advance``, but nothing is published between block updates that no block
+would read.
 """
 
 from __future__ import annotations
@@ -37,8 +39,11 @@ class Plant(Protocol):
     def publish(self, t: float, bus: Bus) -> str | None:
         """Put the state at time t on the bus; return a status (e.g. 'diverged') to stop."""
 
-    def advance(self, dt: float, bus: Bus) -> None:
-        """Integrate over [t, t + dt) with the held commands on the bus."""
+    def advance(self, dt: float, steps: int, bus: Bus) -> tuple[int, str | None]:
+        """Take up to ``steps`` physics steps of dt (s) with the held commands on the bus.
+
+        Returns (steps taken, None), or (steps taken, status) when a step ends the run
+        ('diverged', 'crashed', ...), so the loop knows the exact tick it ended on."""
 
 
 @dataclass
@@ -74,14 +79,14 @@ class Simulation:
         self.bus: Bus = {}
 
     def run(self, progress: Callable[[int], None] | None = None) -> RunResult:
-        """Run to the end or to the first non-None status. ``progress(ticks)`` is called now and
-        then with the number of ticks done since the last call."""
+        """Run to the end or to the first non-None status. ``progress(ticks)`` is called after
+        each plant advance with the number of ticks just simulated."""
         counts = {b.name: 0 for b in self.blocks}
         bus, plant, blocks = self.bus, self.plant, self.blocks
+        periods = [b.period_ticks for b in blocks]
         status = "completed"
-        report_every = max(1, self.n_ticks // 200)
         tick = 0
-        for tick in range(self.n_ticks):
+        while tick < self.n_ticks:
             t = tick / self.physics_hz
             stop = plant.publish(t, bus)
             if stop is None:
@@ -94,11 +99,14 @@ class Simulation:
             if stop is not None:
                 status = stop
                 break
-            plant.advance(self.dt, bus)
-            if progress is not None and (tick + 1) % report_every == 0:
-                progress(report_every)
-        else:
-            tick = self.n_ticks
+            nxt = min([(tick // p + 1) * p for p in periods] + [self.n_ticks])
+            done, stop = plant.advance(self.dt, nxt - tick, bus)
+            if progress is not None:
+                progress(done)
+            tick += done
+            if stop is not None:
+                status = stop
+                break
         # Final sample at the end time (or at the tick where the run stopped).
         t = tick / self.physics_hz
         if status == "completed":

@@ -1,8 +1,11 @@
 """Small geometry on SO(m) shared by the plants and the leaders.
 
 ``expm_so`` is the exponential map so(m) -> SO(m), batched over a leading axis: closed forms for
-m = 2 (a planar rotation) and m = 3 (Rodrigues' formula), ``scipy.linalg.expm`` otherwise. The
-result is orthogonal to rounding error, so products of exponentials stay on SO(m).
+m = 2 (a planar rotation) and m = 3 (Rodrigues' formula), and for m >= 4 scaling and squaring of a
+Taylor series truncated below rounding error. (scipy.linalg.expm gives the same result, but its
+LAPACK Pade solve was measured at 5 ms per call on a loaded 2-core machine, against ~0.1 ms for
+this pure-numpy form; the plant calls it every control update.) The result is orthogonal to
+rounding error, so products of exponentials stay on SO(m).
 """
 
 from __future__ import annotations
@@ -32,6 +35,27 @@ def expm_so(W: Array) -> Array:
         a = np.sinc(theta / np.pi)[..., None, None]
         b = 0.5 * np.sinc(theta / (2 * np.pi))[..., None, None] ** 2
         return np.eye(3) + a * W + b * (W @ W)
+    return _expm_taylor(W)
+
+
+def _expm_taylor(W: Array) -> Array:
+    """exp(W) by scaling W to 1-norm <= 1/4, a 13-term Taylor series, and squaring back."""
+    norm = float(np.max(np.abs(W).sum(axis=-2))) if W.size else 0.0  # largest 1-norm in batch
+    squarings = int(np.ceil(np.log2(norm / 0.25))) if norm > 0.25 else 0
+    A = W / 2.0**squarings
+    eye = np.broadcast_to(np.eye(W.shape[-1]), W.shape)
+    term = eye
+    out = eye.copy()
+    for k in range(1, 14):  # truncation error <= 0.25^14 / 14! ~ 4e-20
+        term = (term @ A) / k
+        out = out + term
+    for _ in range(squarings):
+        out = out @ out
+    return out
+
+
+def expm_reference(W: Array) -> Array:
+    """scipy's general matrix exponential (the independent reference used by the tests)."""
     return scipy.linalg.expm(W)
 
 

@@ -52,7 +52,7 @@ class Graph:
         receiver = np.concatenate([e[:, 0], e[:, 1]])
         neighbour = np.concatenate([e[:, 1], e[:, 0]])
         beta = np.asarray(self.beta, dtype=float)
-        beta_directed = np.concatenate([beta, beta]) if len(e) else beta.reshape(0, -1)
+        beta_directed = np.concatenate([beta, beta])
         gather = sp.csr_matrix(
             (np.ones(len(receiver)), (receiver, np.arange(len(receiver)))),
             shape=(n, len(receiver)),

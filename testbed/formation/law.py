@@ -301,7 +301,11 @@ def _edge_offsets(graph: Graph, d: Array, own: Array, nbr: Array, R: Array) -> A
 
     With (own, nbr, R) = (q, q_j, R_g) this is q_j - q_i + R_g d_ij = zeta_j - zeta_i, the argument
     of rho in (6); with velocities and R_g_dot it is the bracket multiplied by rho' in (8).
+    ``R`` (n, m, m) holds each receiver's own leader attitude (or its rate); when all agents share
+    one (a broadcast array) a single matrix product serves every edge.
     """
     i, j = graph.receiver, graph.neighbour
     d_ij = d[i] - d[j]
+    if R.strides[0] == 0:
+        return nbr - own[i] + d_ij @ R[0].T
     return nbr - own[i] + np.einsum("eab,eb->ea", R[i], d_ij)
