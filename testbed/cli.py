@@ -101,17 +101,35 @@ def cmd_run(args: argparse.Namespace) -> int:
     source = str(resolve_scenario_path(args.scenario))
     _warn(built.warnings, source)
     out_dir = args.out or _default_out(built.scenario.name)
-    if out_dir.exists() and not args.force:
-        print(
-            f"error: --out {out_dir}: the run directory exists; use --force to replace it",
-            file=sys.stderr,
-        )
+    problem = _out_dir_problem(out_dir, args.force)
+    if problem:
+        print(f"error: --out {out_dir}: {problem}", file=sys.stderr)
         return EXIT_BAD_INPUT
     out = run_built(built, keep_series=True, progress=not args.quiet and sys.stderr.isatty())
     write_run_dir(built, out, out_dir, force=args.force)
     if not args.quiet:
         _print_summary(out.summary, out_dir)
     return EXIT_OK if out.summary["status"] == "completed" else EXIT_FAILED
+
+
+def _out_dir_problem(out_dir: Path, force: bool) -> str | None:
+    """Why ``out_dir`` cannot receive a run (checked before running, so no work is lost)."""
+    if out_dir.exists():
+        if not out_dir.is_dir():
+            return "exists and is not a directory"
+        if not force:
+            return "the run directory exists; use --force to replace it"
+        here = Path.cwd().resolve()
+        target = out_dir.resolve()
+        if target == here or target in here.parents:
+            return "--force will not replace the current directory or one above it"
+        if any(out_dir.iterdir()) and not (out_dir / "summary.json").is_file():
+            return "--force replaces only a run directory (one with summary.json); this is not one"
+    try:
+        out_dir.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return f"cannot create its parent directory: {exc.strerror or exc}"
+    return None
 
 
 def _fmt(value: object, spec: str) -> str:

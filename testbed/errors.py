@@ -24,6 +24,12 @@ class ScenarioError(Exception):
 
     def __str__(self) -> str:
         where = self.source if self.line is None else f"{self.source}:{self.line}"
-        return (
+        text = (
             f"{where}: {self.field}: {self.message}" if self.field else f"{where}: {self.message}"
         )
+        return one_line(text)
+
+
+def one_line(text: str) -> str:
+    """Fold line breaks and runs of white space so an error is always a single line."""
+    return " ".join(text.split())

@@ -49,7 +49,7 @@ Num = Annotated[float, BeforeValidator(_number)]
 Pos = Annotated[float, BeforeValidator(_number), Field(gt=0)]
 NonNeg = Annotated[float, BeforeValidator(_number), Field(ge=0)]
 Coord = Annotated[float, BeforeValidator(_number), Field(ge=-1e7, le=1e7)]
-SpeedMps = Annotated[float, BeforeValidator(_number), Field(gt=0, le=1000)]
+SpeedMps = Annotated[float, BeforeValidator(_number), Field(ge=0.01, le=1000)]
 GainValue = Annotated[float, BeforeValidator(_number), Field(ge=0, le=1e9)]
 PosGainValue = Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e9)]
 Gain = Annotated[tuple[GainValue, ...], BeforeValidator(_gain), Field(min_length=1)]
@@ -98,7 +98,7 @@ class CirclePath(_Model):
 
     type: Literal["circle"]
     speed_mps: SpeedMps
-    radius_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)]
+    radius_m: Annotated[float, BeforeValidator(_number), Field(ge=1, le=1e6)]
     center_m: tuple[Coord, Coord] = (0.0, 0.0)
     altitude_m: Coord = 0.0
     clockwise: bool = True
@@ -109,9 +109,9 @@ class RectanglePath(_Model):
 
     type: Literal["rectangle"]
     speed_mps: SpeedMps
-    length_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)]
-    width_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)]
-    corner_radius_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)] = 50.0
+    length_m: Annotated[float, BeforeValidator(_number), Field(ge=1, le=1e6)]
+    width_m: Annotated[float, BeforeValidator(_number), Field(ge=1, le=1e6)]
+    corner_radius_m: Annotated[float, BeforeValidator(_number), Field(ge=0.5, le=1e6)] = 50.0
     center_m: tuple[Coord, Coord] = (0.0, 0.0)
     altitude_m: Coord = 0.0
     clockwise: bool = True
@@ -218,6 +218,12 @@ class _UniqueKeyLoader(yaml.SafeLoader):
 def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False) -> Any:
     seen: set[Any] = set()
     for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":
+            continue  # '<<' merge keys: explicit keys may override merged ones, as YAML says
+        if not isinstance(key_node, yaml.ScalarNode):
+            raise yaml.constructor.ConstructorError(
+                None, None, "mapping keys must be plain scalars", key_node.start_mark
+            )
         key = loader.construct_object(key_node, deep=True)
         if key in seen:
             raise yaml.constructor.ConstructorError(
@@ -268,6 +274,8 @@ def load_yaml(path: Path) -> tuple[Any, yaml.Node | None]:
         raise ScenarioError(source, None, f"YAML syntax error: {problem}", line) from None
     except yaml.YAMLError as exc:
         raise ScenarioError(source, None, f"YAML syntax error: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(source, None, "YAML nesting is too deep") from None
     return data, node
 
 
@@ -308,28 +316,39 @@ def validate_data(data: dict[str, Any], source: str, node: yaml.Node | None = No
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors(include_url=False)[0]
-        loc = _clean_loc(err["loc"])
+        errors = exc.errors(include_url=False)
+        # Of several errors for one value (one per member of a union such as beta's scalar /
+        # per-axis / per-edge forms), the deepest location is the branch the user meant.
+        first = _clean_loc(errors[0]["loc"], data)
+        same = [e for e in errors if _clean_loc(e["loc"], data)[: len(first)] == first]
+        err = max(same, key=lambda e: len(_clean_loc(e["loc"], data)))
+        loc = _clean_loc(err["loc"], data)
         message = _message(err)
-        more = len(exc.errors()) - 1
+        more = len(errors) - len(same)
         if more:
             message += f" (and {more} more problem{'s' if more > 1 else ''})"
         raise ScenarioError(source, format_loc(loc), message, line_of(node, loc)) from None
 
 
-def _clean_loc(loc: tuple[Any, ...]) -> tuple[Any, ...]:
-    """Drop pydantic's union-member and validator tags from an error location."""
-    type_tags = {"float", "int", "str", "bool", "tuple", "list", "dict"}
-    path_tags = {"line", "circle", "rectangle"}
+def _clean_loc(loc: tuple[Any, ...], data: Any) -> tuple[Any, ...]:
+    """The part of a pydantic error location that names real fields of ``data``.
+
+    Pydantic inserts union-member and validator tags (``tuple[...]``, ``function-before[...]``,
+    the discriminator value) into locations; walking the input data tells them from field names.
+    The last part is kept even when absent from the data (a missing field).
+    """
     out: list[Any] = []
-    for part in loc:
-        if isinstance(part, str) and (
-            "[" in part or part.startswith("function-") or part in type_tags
-        ):
-            continue
-        if isinstance(part, str) and part in path_tags and out and out[-1] == "path":
-            continue
-        out.append(part)
+    here = data
+    for k, part in enumerate(loc):
+        last = k == len(loc) - 1
+        if isinstance(here, dict) and part in here:
+            out.append(part)
+            here = here[part]
+        elif isinstance(here, list | tuple) and isinstance(part, int) and 0 <= part < len(here):
+            out.append(part)
+            here = here[part]
+        elif last and isinstance(here, dict) and isinstance(part, str) and "[" not in part:
+            out.append(part)  # a required field that is missing
     return tuple(out)
 
 
@@ -386,8 +405,11 @@ def apply_override(data: dict[str, Any], item: str) -> None:
         raise ScenarioError("--set", path, "empty path segment")
     try:
         value = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ScenarioError("--set", path, f"value is not valid YAML: {exc}") from None
+    except yaml.MarkedYAMLError as exc:
+        problem = exc.problem or exc.context or "invalid YAML"
+        raise ScenarioError("--set", path, f"value is not valid YAML: {problem}") from None
+    except (yaml.YAMLError, RecursionError):
+        raise ScenarioError("--set", path, "value is not valid YAML") from None
     target: Any = data
     for k, part in enumerate(parts):
         last = k == len(parts) - 1
@@ -447,6 +469,8 @@ def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None)
             )
     ticks = scenario.duration_s * rates.physics
     control_ticks = scenario.period_ticks(rates.control)
+    if round(ticks) < control_ticks:
+        fail(("duration_s",), f"{scenario.duration_s:g} s is shorter than one control period")
     if abs(ticks - round(ticks)) > 1e-6 or round(ticks) % control_ticks:
         fail(
             ("duration_s",),
@@ -460,7 +484,7 @@ def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None)
             vec = getattr(path, key)
             if vec is not None and len(vec) != m:
                 fail(("leader", "path", key), f"has {len(vec)} entries, dimension is {m}")
-        if path.direction is not None and math.hypot(*path.direction) == 0:
+        if path.direction is not None and not any(path.direction):
             fail(("leader", "path", "direction"), "must not be the zero vector")
     else:
         if m == 2 and path.altitude_m != 0:

@@ -87,6 +87,7 @@ def rotation_taking_e1_to(c: Array) -> Array:
     R_g; in other dimensions it is the smallest rotation, in the plane of e1 and c.
     """
     c = np.asarray(c, dtype=float)
+    c = c / np.max(np.abs(c))
     c = c / np.linalg.norm(c)
     m = len(c)
     if m == 3:

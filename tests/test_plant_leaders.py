@@ -143,3 +143,9 @@ def test_speed_envelope_of_offsets_on_a_circle():
     # clockwise: the centre is to the right, so a slot 40 m to the left flies a 200 m radius
     assert np.allclose(lo, [20.0, 12.0, 16.0 * np.hypot(160.0, 30.0) / 160.0])
     assert np.allclose(lo, hi)
+
+
+def test_line_direction_is_scaled_before_normalising():
+    for direction in ([1e-320, 0.0, 0.0], [1e200, 1e200, 0.0]):
+        line = StraightLine(3, 10.0, np.zeros(3), direction)
+        assert np.all(np.isfinite(line.c)) and np.isclose(np.linalg.norm(line.c), 1.0)

@@ -87,6 +87,7 @@ class StraightLine(VirtualLeader):
         self.speed_mps = float(speed_mps)
         self.start = np.asarray(start_m, dtype=float)
         c = np.asarray(direction, dtype=float)
+        c = c / np.max(np.abs(c))  # scale first: no underflow or overflow in the norm
         self.c = c / np.linalg.norm(c)
         self.R = rotation_taking_e1_to(self.c)
 

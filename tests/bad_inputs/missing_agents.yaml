@@ -1,0 +1,13 @@
+# expect: agents | required field is missing
+name: bad_base
+duration_s: 2
+plant: unicycle
+dimension: 2
+rates_hz: {physics: 100, control: 10}
+leader:
+  kind: virtual
+  path: {type: circle, radius_m: 300, speed_mps: 15}
+formation:
+  beta: 20
+  gamma: 1.0
+  eta: 0.003

@@ -1,0 +1,260 @@
+"""``testbed run``: exit codes, the run directory contract (summary.json, timeseries.parquet).
+
+Runs go through :func:`testbed.cli.main` in-process (a 20 s run of a shipped scenario takes well
+under a second); ``python -m testbed --help`` and the destructive ``--out .`` case use a real
+process.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from testbed.cli import main
+from testbed.scenario import shipped_scenarios
+
+SCENARIO = shipped_scenarios() / "unicycle_m3.yaml"
+DURATION_S = 20
+CONTROL_HZ = 10  # rates_hz.control of unicycle_m3
+N_AGENTS = 2
+
+AGENT_FIELDS = {
+    "id",
+    "rms_position_error_m",
+    "rms_position_error_steady_m",
+    "final_position_error_m",
+    "converged_at_s",
+    "min_speed_mps",
+    "max_speed_mps",
+    "speed_limit_violations",
+    "packets_sent",
+    "packets_received",
+}
+FORMATION_FIELDS = {"rms_position_error_m", "rms_interagent_error_m"}
+
+SMALL = """\
+name: small
+duration_s: 2
+plant: unicycle
+dimension: 2
+rates_hz: {physics: 100, control: 10}
+leader:
+  path: {type: circle, radius_m: 300, speed_mps: 15}
+agents:
+  - {id: uav1, offset_m: [0, 20], alpha: 20, initial: {position_m: [-30, -330], speed_mps: 14}}
+  - {id: uav2, offset_m: [-20, 40], initial: {position_m: [-80, -360], speed_mps: 16}}
+formation:
+  edges: [[uav1, uav2]]
+"""
+
+
+def run(*args: str) -> int:
+    return main(["run", *args])
+
+
+def error_lines(stderr: str) -> list[str]:
+    return [line for line in stderr.splitlines() if line.startswith("error: ")]
+
+
+@pytest.fixture(scope="module")
+def first_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("cli_run") / "run1"
+    code = run(str(SCENARIO), "--duration", str(DURATION_S), "--quiet", "--out", str(out))
+    assert code == 0
+    return out
+
+
+def read_summary(out: Path) -> dict:
+    return json.loads((out / "summary.json").read_text(encoding="utf-8"))
+
+
+def test_summary_contract(first_run: Path):
+    summary = read_summary(first_run)
+    assert summary["schema"] == "testbed.summary/1"
+    assert summary["status"] == "completed"
+    assert summary["scenario"] == "unicycle_m3"
+    assert summary["seed"] == 1
+    assert summary["duration_s"] == DURATION_S
+    assert summary["sim_time_s"] == pytest.approx(DURATION_S)
+    assert summary["n_agents"] == N_AGENTS
+    agents = summary["agents"]
+    assert [a["id"] for a in agents] == ["uav1", "uav2"]
+    for agent in agents:
+        assert AGENT_FIELDS <= agent.keys(), AGENT_FIELDS - agent.keys()
+        assert agent["min_speed_mps"] <= agent["max_speed_mps"]
+        assert agent["rms_position_error_m"] >= 0
+        assert agent["speed_limit_violations"] >= 0
+    assert FORMATION_FIELDS <= summary["formation"].keys()
+    assert summary["formation"]["rms_position_error_m"] >= 0
+
+
+def test_timeseries_one_row_per_agent_per_control_step(first_run: Path):
+    table = pq.read_table(first_run / "timeseries.parquet")
+    n_steps = DURATION_S * CONTROL_HZ + 1  # t = 0 and t = duration included
+    assert table.num_rows == N_AGENTS * n_steps
+    t = table.column("time_s").to_numpy()
+    assert t[0] == 0.0
+    assert t[-1] == pytest.approx(DURATION_S, abs=1e-9)
+    times, counts = np.unique(t, return_counts=True)
+    assert len(times) == n_steps
+    assert np.all(counts == N_AGENTS)
+    np.testing.assert_allclose(np.diff(times), 1 / CONTROL_HZ, rtol=1e-9)
+    agents = table.column("agent").to_pylist()
+    assert agents[:N_AGENTS] == ["uav1", "uav2"]
+    assert sorted(set(agents)) == ["uav1", "uav2"]
+
+
+def test_no_stray_temporary_directories(first_run: Path):
+    hidden = [p.name for p in first_run.parent.iterdir() if p.name.startswith(".")]
+    assert hidden == []
+    assert sorted(p.name for p in first_run.iterdir()) == ["summary.json", "timeseries.parquet"]
+
+
+def test_existing_out_without_force_is_refused(tmp_path: Path, capsys):
+    out = tmp_path / "run"
+    assert run(str(SCENARIO), "--duration", "2", "--quiet", "--out", str(out)) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    capsys.readouterr()
+    assert run(str(SCENARIO), "--duration", "4", "--quiet", "--out", str(out)) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    errors = error_lines(err)
+    assert len(errors) == 1, err
+    assert str(out) in errors[0]
+    assert "--force" in errors[0]
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert read_summary(out)["duration_s"] == 2
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]
+
+
+def test_force_replaces_the_run(tmp_path: Path):
+    out = tmp_path / "run"
+    assert run(str(SCENARIO), "--duration", "2", "--quiet", "--out", str(out)) == 0
+    (out / "stale.txt").write_text("from an older run")
+    assert run(str(SCENARIO), "--duration", "4", "--quiet", "--out", str(out), "--force") == 0
+    assert read_summary(out)["duration_s"] == 4
+    assert not (out / "stale.txt").exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no temporary directory left
+
+
+def test_seed_shows_in_summary(tmp_path: Path):
+    out = tmp_path / "seed7"
+    assert run(str(SCENARIO), "--duration", "2", "--seed", "7", "--quiet", "--out", str(out)) == 0
+    assert read_summary(out)["seed"] == 7
+
+
+def test_set_is_accepted(tmp_path: Path):
+    out = tmp_path / "gamma2"
+    args = ["--duration", "2", "--set", "formation.gamma=2", "--quiet", "--out", str(out)]
+    assert run(str(SCENARIO), *args) == 0
+    assert read_summary(out)["status"] == "completed"
+
+
+def test_shipped_name_and_default_out(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.chdir(tmp_path)
+    assert run("unicycle_m3", "--duration", "1", "--quiet") == 0
+    assert run("unicycle_m3", "--duration", "1", "--quiet") == 0
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["unicycle_m3", "unicycle_m3-1"]
+
+
+def test_not_quiet_prints_a_summary(tmp_path: Path, capsys):
+    out = tmp_path / "loud"
+    capsys.readouterr()
+    assert run(str(SCENARIO), "--duration", "1", "--out", str(out)) == 0
+    stdout = capsys.readouterr().out
+    assert "unicycle_m3: completed" in stdout
+    assert f"run directory: {out}" in stdout
+
+
+def test_module_help():
+    proc = subprocess.run(
+        [sys.executable, "-m", "testbed", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "run" in proc.stdout
+    assert "validate" in proc.stdout
+
+
+def test_run_help(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    for option in ("--out", "--force", "--set", "--seed", "--duration", "--quiet"):
+        assert option in out
+
+
+# Bad --out: these are bad arguments, so exit 2 with one error line and no traceback ------------
+
+
+@pytest.fixture
+def small(tmp_path: Path) -> Path:
+    path = tmp_path / "small.yaml"
+    path.write_text(SMALL, encoding="utf-8")
+    return path
+
+
+def test_small_scenario_runs(small: Path, tmp_path: Path):
+    assert run(str(small), "--quiet", "--out", str(tmp_path / "ok")) == 0
+
+
+def test_out_is_an_existing_file(small: Path, tmp_path: Path, capsys):
+    target = tmp_path / "a_file"
+    target.write_text("not a run directory")
+    for force in ([], ["--force"]):
+        capsys.readouterr()
+        assert run(str(small), "--quiet", "--out", str(target), *force) == 2
+        errors = error_lines(capsys.readouterr().err)
+        assert len(errors) == 1
+        assert errors[0].startswith(f"error: --out {target}: ")
+    assert target.read_text() == "not a run directory"
+
+
+def test_out_below_a_file(small: Path, tmp_path: Path, capsys):
+    (tmp_path / "a_file").write_text("")
+    out = tmp_path / "a_file" / "run"
+    assert run(str(small), "--quiet", "--out", str(out)) == 2
+    errors = error_lines(capsys.readouterr().err)
+    assert len(errors) == 1
+    assert errors[0].startswith(f"error: --out {out}: ")
+
+
+def test_force_keeps_a_directory_that_is_not_a_run(small: Path, tmp_path: Path, capsys):
+    target = tmp_path / "notes"
+    target.mkdir()
+    (target / "precious.txt").write_text("keep me")
+    assert run(str(small), "--quiet", "--out", str(target), "--force") == 2
+    errors = error_lines(capsys.readouterr().err)
+    assert len(errors) == 1
+    assert errors[0].startswith(f"error: --out {target}: ")
+    assert (target / "precious.txt").read_text() == "keep me"
+
+
+def test_force_out_dot_keeps_the_current_directory(tmp_path: Path):
+    """``--out . --force`` once ran shutil.rmtree('.'), emptying the working directory."""
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "small.yaml").write_text(SMALL, encoding="utf-8")
+    (work / "precious.txt").write_text("keep me")
+    proc = subprocess.run(
+        [sys.executable, "-m", "testbed", "run", "small.yaml", "--quiet", "--out", ".", "--force"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=work,
+        check=False,
+    )
+    assert (work / "precious.txt").exists(), "the current directory was emptied"
+    assert "Traceback" not in proc.stderr
+    assert proc.returncode == 2, proc.stderr
+    assert len(error_lines(proc.stderr)) == 1, proc.stderr
