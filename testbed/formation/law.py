@@ -142,7 +142,7 @@ class LawOutput:
 
 def position_error(q: Array, q_g: Array, R_g: Array, d: Array) -> Array:
     """zeta_i = q_i - q_g - R_g d_i (Sec. IV), shape (n, m)."""
-    return q - q_g - np.einsum("nab,nb->na", R_g, d)
+    return q - q_g - _apply(R_g, d)
 
 
 def desired_velocity(
@@ -152,18 +152,22 @@ def desired_velocity(
     states: AgentStates,
     nbrs: NeighbourData,
     leader: LeaderSignals,
+    x: Array | None = None,
 ) -> tuple[Array, Array]:
     """Equation (6), the desired velocity p_d,i in E (m/s); also returns zeta (n, m).
 
     p_d,i = q_g_dot + R_g_dot d_i - alpha_i rho(q_i - q_g - R_g d_i)
             + sum_{j in N_i} beta_ij rho(q_j - q_i + R_g d_ij).
+
+    ``x`` optionally passes the per-edge arguments q_j - q_i + R_g d_ij already computed.
     """
-    p_d = leader.q_g_dot + np.einsum("nab,nb->na", leader.R_g_dot, d)
+    p_d = leader.q_g_dot + _apply(leader.R_g_dot, d)
     zeta = _leader_error(gains, d, states, leader)
     has_q_g = np.any(gains.alpha > 0, axis=1, keepdims=True)
     p_d = p_d - np.where(has_q_g, gains.alpha * rho(zeta, gains.nu1, gains.nu2), 0.0)
     if len(graph.receiver):
-        x = _edge_offsets(graph, d, states.q, nbrs.q, leader.R_g)
+        if x is None:
+            x = _edge_offsets(graph, d, states.q, nbrs.q, leader.R_g)
         p_d = p_d + graph.gather @ (graph.beta_directed * rho(x, gains.nu1, gains.nu2))
     return p_d, zeta
 
@@ -176,19 +180,21 @@ def desired_velocity_rate(
     nbrs: NeighbourData,
     leader: LeaderSignals,
     zeta: Array,
+    x: Array | None = None,
 ) -> Array:
     """Equation (8), the time derivative p_d_dot,i of (6) in E (m/s^2).
 
     p_d_dot,i = q_g_ddot + R_g_ddot d_i - alpha_i rho'(zeta_i)(q_i_dot - q_g_dot - R_g_dot d_i)
                 + sum_j beta_ij rho'(q_j - q_i + R_g d_ij)(q_j_dot - q_i_dot + R_g_dot d_ij).
     """
-    rate = leader.q_g_ddot + np.einsum("nab,nb->na", leader.R_g_ddot, d)
-    zeta_dot = states.q_dot - leader.q_g_dot - np.einsum("nab,nb->na", leader.R_g_dot, d)
+    rate = leader.q_g_ddot + _apply(leader.R_g_ddot, d)
+    zeta_dot = states.q_dot - leader.q_g_dot - _apply(leader.R_g_dot, d)
     has_q_g = np.any(gains.alpha > 0, axis=1, keepdims=True)
     term = rho_prime_apply(zeta, zeta_dot, gains.nu1, gains.nu2)
     rate = rate - np.where(has_q_g, gains.alpha * term, 0.0)
     if len(graph.receiver):
-        x = _edge_offsets(graph, d, states.q, nbrs.q, leader.R_g)
+        if x is None:
+            x = _edge_offsets(graph, d, states.q, nbrs.q, leader.R_g)
         x_dot = _edge_offsets(graph, d, states.q_dot, nbrs.q_dot, leader.R_g_dot)
         y = rho_prime_apply(x, x_dot, gains.nu1, gains.nu2)
         rate = rate + graph.gather @ (graph.beta_directed * y)
@@ -232,12 +238,11 @@ def angular_velocity_control(
     """
     a = np.einsum("nba,nb->na", R, p_d)
     b = np.einsum("nba,nb->na", R, p_d_dot)
-    k = (eta * s_d)[:, None, None]
-    pointing = k * (a[:, :, None] * v[:, None, :] - v[:, :, None] * a[:, None, :])
-    turning = (b[:, :, None] * a[:, None, :] - a[:, :, None] * b[:, None, :]) / (s_d**2)[
-        :, None, None
-    ]
-    return pointing + turning
+    # Both terms are antisymmetrised outer products with a: Omega = a w^T - w a^T, with
+    # w = eta s_d v - b / s_d^2 (one outer product instead of four).
+    w = (eta * s_d)[:, None] * v - b / (s_d**2)[:, None]
+    M = a[:, :, None] * w[:, None, :]
+    return M - np.swapaxes(M, 1, 2)
 
 
 class FormationLaw:
@@ -260,8 +265,9 @@ class FormationLaw:
     ) -> LawOutput:
         """Evaluate (6)-(9), (13), (14) for every agent from their feedback."""
         g = self.gains
-        p_d, zeta = desired_velocity(self.graph, g, self.d, states, nbrs, leader)
-        p_d_dot = desired_velocity_rate(self.graph, g, self.d, states, nbrs, leader, zeta)
+        x = _edge_offsets(self.graph, self.d, states.q, nbrs.q, leader.R_g)
+        p_d, zeta = desired_velocity(self.graph, g, self.d, states, nbrs, leader, x)
+        p_d_dot = desired_velocity_rate(self.graph, g, self.d, states, nbrs, leader, zeta, x)
         s_d = desired_speed(p_d)
         s_d_dot = desired_speed_rate(p_d, p_d_dot, s_d)
         outside = (states.s <= g.s_low) | (states.s >= g.s_high)
@@ -288,12 +294,14 @@ class FormationLaw:
 def _leader_error(gains: Gains, d: Array, states: AgentStates, leader: LeaderSignals) -> Array:
     """zeta_i for agents with alpha_i > 0 on some axis; NaN rows for agents that have no q_g."""
     measures = np.any(gains.alpha > 0, axis=1)
-    zeta = np.full(states.q.shape, np.nan)
-    if np.any(measures):
-        zeta[measures] = position_error(
-            states.q[measures], leader.q_g[measures], leader.R_g[measures], d[measures]
-        )
-    return zeta
+    return np.where(measures[:, None], position_error(states.q, leader.q_g, leader.R_g, d), np.nan)
+
+
+def _apply(R: Array, d: Array) -> Array:
+    """R_i d_i for every agent, (n, m); one matrix product when R is shared (broadcast)."""
+    if R.strides[0] == 0:
+        return d @ R[0].T
+    return np.einsum("nab,nb->na", R, d)
 
 
 def _edge_offsets(graph: Graph, d: Array, own: Array, nbr: Array, R: Array) -> Array:
