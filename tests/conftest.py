@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from testbed.formation import AgentStates, Gains, Graph, LeaderSignals, build_graph
+
+# CI runs the property tests with a fixed example sequence, so a red run can be reproduced.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 
 def ring_edges(ids: list[str]) -> list[tuple[str, str]]:

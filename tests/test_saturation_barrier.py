@@ -51,7 +51,16 @@ def test_rho_properties(x, nu1, nu2):
     assert np.allclose(rho(-x, nu1, nu2), -r)
     J = rho_prime(x, nu1, nu2)
     assert np.allclose(J, J.T)
-    assert np.linalg.eigvalsh(J).min() > 0
+    # positive definite: eigenvalue sigma on x's orthogonal complement, and along x
+    # sigma nu1 / (nu1 + nu2 ||x||^2) > 0 (too small for eigvalsh to resolve when ||x|| is huge)
+    sig = float(sigma(x, nu1, nu2))
+    xx = float(x @ x)
+    along = sig * nu1 / (nu1 + nu2 * xx)
+    assert along > 0
+    assert np.allclose(J @ x, along * x, rtol=1e-9, atol=1e-12 * sig * np.sqrt(xx))
+    y = np.zeros_like(x)
+    y[0], y[1] = -x[1], x[0]  # orthogonal to x
+    assert np.allclose(J @ y, sig * y, rtol=1e-9, atol=1e-12 * sig * np.sqrt(xx))
 
 
 def _h_direct(s, sd, lo, hi):
