@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import yaml
@@ -108,6 +109,7 @@ def build(scenario: Scenario, source: str, node: yaml.Node | None = None) -> Bui
         f_per_s=np.full(n, form.speed_model.f_per_s),
         g_per_s=np.full(n, form.speed_model.g_per_s),
     )
+    check_aircraft(scenario, source, fail)
     leader = make_leader(scenario)
     q0 = np.array([a.initial.position_m for a in agents], dtype=float)
     s0 = np.array([a.initial.speed_mps for a in agents], dtype=float)
@@ -137,6 +139,37 @@ def load_and_build(
     path = resolve_scenario_path(name_or_path)
     scenario, node = read_scenario(path, overrides, seed, duration_s)
     return build(scenario, str(path), node)
+
+
+def aircraft_dirs(scenario: Scenario, source: str) -> tuple[Path, ...]:
+    """``aircraft_dirs`` of the scenario, relative to the scenario file's folder."""
+    base = Path(source).parent
+    return tuple(
+        (base / d) if not Path(d).is_absolute() else Path(d) for d in scenario.aircraft_dirs
+    )
+
+
+_LOADED: dict[tuple[str, tuple[Path, ...]], str | None] = {}
+
+
+def check_aircraft(scenario: Scenario, source: str, fail) -> None:
+    """Every agent's aircraft must exist and load in JSBSim (checked once per name and folder).
+
+    The check runs for every plant, so a scenario can switch to the aircraft plant with --set.
+    """
+    from testbed.plants.jsbsim_aircraft import AircraftError, JSBSimAircraft
+
+    dirs = aircraft_dirs(scenario, source)
+    for k, agent in enumerate(scenario.agents):
+        key = (agent.aircraft, dirs)
+        if key not in _LOADED:
+            try:
+                JSBSimAircraft(agent.aircraft, search_dirs=dirs)
+                _LOADED[key] = None
+            except AircraftError as exc:
+                _LOADED[key] = str(exc)
+        if _LOADED[key] is not None:
+            raise fail(("agents", k, "aircraft"), _LOADED[key])
 
 
 def make_leader(scenario: Scenario) -> VirtualLeader:

@@ -143,6 +143,7 @@ class Agent(_Model):
     offset_m: list[Coord]
     initial: Initial
     alpha: Gain = (0.0,)
+    aircraft: Annotated[str, Field(pattern=r"^[A-Za-z0-9_.\-]+$", max_length=100)] = "skywalker_x8"
     speed_limits_mps: tuple[Limit, Limit] | None = None
     gamma: Pos | None = None
     eta: Pos | None = None
@@ -182,6 +183,7 @@ class Scenario(_Model):
     seed: Annotated[int, Field(ge=0, le=2**63 - 1, strict=True)] = 1
     duration_s: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)]
     plant: Literal["unicycle"]
+    aircraft_dirs: list[str] = []
     dimension: Annotated[int, Field(ge=2, le=64, strict=True)] = 3
     rates_hz: Rates = Rates()
     origin: Origin = Origin()

@@ -1,0 +1,422 @@
+"""JSBSim aircraft adapter: load an X8 model from the installed ``aircraft/`` folder, start it in
+the air near trim from initial conditions in the local NED frame E, step it, and read it back.
+
+Frames and units: E is a local tangent plane at the scenario origin (north, east, down; m). The
+flat-earth map between E and geodetic coordinates uses the WGS-84 radii of curvature at the
+origin, which is accurate to centimetres over the few kilometres a formation flies. JSBSim's own
+quantities are imperial; everything this module returns is SI (m, m/s, rad, rad/s).
+
+JSBSim silently creates an unknown property on write and ignores writes to read-only ones, so
+every property this module touches is a constant below and is checked against the model's
+property catalog at load time.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import tempfile
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import jsbsim
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+
+Array = NDArray[np.float64]
+FT = 0.3048  # m per ft
+KG_PER_SLUG = 14.593902937
+LBF = 4.4482216152605  # N per lbf
+WGS84_A = 6378137.0
+WGS84_E2 = 6.69437999014e-3
+
+# Properties written (commands and initial conditions) and read (state). Checked at load.
+CMD_AILERON = "fcs/aileron-cmd-norm"
+CMD_ELEVATOR = "fcs/elevator-cmd-norm"
+CMD_THROTTLE = "fcs/throttle-cmd-norm"
+CMD_PITCH_TRIM = "fcs/pitch-trim-cmd-norm"
+IC = {
+    "lat": "ic/lat-geod-deg",
+    "lon": "ic/long-gc-deg",
+    "h": "ic/h-sl-ft",
+    "terrain": "ic/terrain-elevation-ft",
+    "u": "ic/u-fps",
+    "v": "ic/v-fps",
+    "w": "ic/w-fps",
+    "p": "ic/p-rad_sec",
+    "q": "ic/q-rad_sec",
+    "r": "ic/r-rad_sec",
+    "phi": "ic/phi-deg",
+    "theta": "ic/theta-deg",
+    "psi": "ic/psi-true-deg",
+}
+READ = {
+    "lat": "position/lat-geod-deg",
+    "lon": "position/long-gc-deg",
+    "h": "position/h-sl-meters",
+    "h_agl": "position/h-agl-ft",
+    "vn": "velocities/v-north-fps",
+    "ve": "velocities/v-east-fps",
+    "vd": "velocities/v-down-fps",
+    "phi": "attitude/phi-rad",
+    "theta": "attitude/theta-rad",
+    "psi": "attitude/psi-rad",
+    "p": "velocities/p-rad_sec",
+    "q": "velocities/q-rad_sec",
+    "r": "velocities/r-rad_sec",
+    "vt": "velocities/vt-fps",
+    "alpha": "aero/alpha-rad",
+    "beta": "aero/beta-rad",
+    "wow": "gear/wow",
+    "thrust": "propulsion/engine/thrust-lbs",
+    "throttle_pos": "fcs/throttle-pos-norm",
+    "elevator_pos": "fcs/elevator-pos-rad",
+    "aileron_pos": "fcs/aileron-pos-rad",
+    "udot": "accelerations/udot-ft_sec2",
+    "vdot": "accelerations/vdot-ft_sec2",
+    "wdot": "accelerations/wdot-ft_sec2",
+    "pdot": "accelerations/pdot-rad_sec2",
+    "qdot": "accelerations/qdot-rad_sec2",
+    "rdot": "accelerations/rdot-rad_sec2",
+}
+SEEDS = ("simulation/randomseed", "atmosphere/randomseed")
+RUNNING = "propulsion/set-running"
+WRITTEN = (CMD_AILERON, CMD_ELEVATOR, CMD_THROTTLE, CMD_PITCH_TRIM, *IC.values(), *SEEDS)
+
+
+class AircraftError(ValueError):
+    """An aircraft that cannot be loaded: unknown name, broken XML, missing properties."""
+
+
+class native_output:  # noqa: N801 - used as a context manager, reads like a function
+    """Capture what JSBSim's C++ code prints to the process's stdout and stderr (file
+    descriptors 1 and 2), so a broken model gives one clean error instead of raw parser output.
+    The captured text is in ``.text`` after the block."""
+
+    def __enter__(self) -> native_output:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        self._tmp = tempfile.TemporaryFile(mode="w+b")
+        self._saved = [os.dup(1), os.dup(2)]
+        os.dup2(self._tmp.fileno(), 1)
+        os.dup2(self._tmp.fileno(), 2)
+        self.text = ""
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.dup2(self._saved[0], 1)
+        os.dup2(self._saved[1], 2)
+        for fd in self._saved:
+            os.close(fd)
+        self._tmp.seek(0)
+        self.text = self._tmp.read().decode("utf-8", "replace").strip()
+        self._tmp.close()
+
+
+def property_catalog(fdm: jsbsim.FGFDMExec) -> dict[str, str]:
+    """Every property of a loaded model with its access flags ('R', 'RW')."""
+    out = {}
+    for line in fdm.query_property_catalog("").splitlines():
+        name, _, flags = line.strip().partition(" ")
+        out[name] = flags.strip("()")
+    return out
+
+
+def aircraft_root() -> Path:
+    """The installed ``aircraft/`` folder (JSBSim aircraft directories plus ``Engines/``)."""
+    return Path(str(resources.files("testbed.aircraft")))
+
+
+def available_aircraft(search_dirs: tuple[Path, ...] = ()) -> list[str]:
+    """Names of the models in ``search_dirs`` and shipped with the package."""
+    names = set()
+    for root in (*search_dirs, aircraft_root()):
+        if Path(root).is_dir():
+            names.update(p.name for p in Path(root).iterdir() if (p / f"{p.name}.xml").is_file())
+    return sorted(names)
+
+
+def find_aircraft(name: str, search_dirs: tuple[Path, ...] = ()) -> Path:
+    """The folder holding ``name/name.xml``: the first of ``search_dirs``, then the shipped one."""
+    for root in (*search_dirs, aircraft_root()):
+        if (Path(root) / name / f"{name}.xml").is_file():
+            return Path(root)
+    known = ", ".join(available_aircraft(search_dirs))
+    raise AircraftError(f"unknown aircraft '{name}' (available: {known})")
+
+
+@dataclass(frozen=True)
+class Origin:
+    """Geodetic origin of E: latitude, longitude (deg) and altitude above sea level (m)."""
+
+    lat_deg: float = 0.0
+    lon_deg: float = 0.0
+    alt_m: float = 0.0
+
+    def radii(self) -> tuple[float, float]:
+        """Meridian and prime-vertical radii of curvature at the origin (m)."""
+        s2 = math.sin(math.radians(self.lat_deg)) ** 2
+        n = WGS84_A / math.sqrt(1 - WGS84_E2 * s2)
+        m = WGS84_A * (1 - WGS84_E2) / (1 - WGS84_E2 * s2) ** 1.5
+        return m, n
+
+    def to_geodetic(self, ned_m: Array) -> tuple[float, float, float]:
+        """NED position (m) in E -> latitude, longitude (deg), altitude (m)."""
+        m, n = self.radii()
+        lat = self.lat_deg + math.degrees(ned_m[0] / m)
+        lon = self.lon_deg + math.degrees(ned_m[1] / (n * math.cos(math.radians(self.lat_deg))))
+        return lat, lon, self.alt_m - ned_m[2]
+
+
+@dataclass(frozen=True)
+class Trim:
+    """A steady wings-level trim: angles (rad), normalised commands, thrust (N)."""
+
+    airspeed_mps: float
+    alpha: float
+    beta: float
+    phi: float
+    elevator: float
+    aileron: float
+    throttle: float
+    thrust_n: float
+    residual: float
+
+    @property
+    def theta(self) -> float:
+        """Pitch attitude of level flight at this alpha, beta and bank (rad)."""
+        return level_pitch(self.alpha, self.beta, self.phi)
+
+
+def level_pitch(alpha: float, beta: float, phi: float) -> float:
+    """theta with zero flight-path angle: sin(gamma) = a sin(theta) - b cos(theta) = 0 with
+    a = cos(alpha) cos(beta), b = sin(phi) sin(beta) + cos(phi) sin(alpha) cos(beta)."""
+    a = math.cos(alpha) * math.cos(beta)
+    b = math.sin(phi) * math.sin(beta) + math.cos(phi) * math.sin(alpha) * math.cos(beta)
+    return math.atan2(b, a)
+
+
+@dataclass
+class AircraftState:
+    """What the adapter reads back, SI units, in E and the body frame."""
+
+    position_m: Array
+    velocity_mps: Array
+    euler_rad: Array
+    rates_rps: Array
+    airspeed_mps: float
+    alpha_rad: float
+    beta_rad: float
+
+
+class JSBSimAircraft:
+    """One JSBSim FDM of a shipped aircraft, stepped at ``dt`` (s)."""
+
+    def __init__(
+        self,
+        name: str,
+        dt: float = 1 / 120,
+        seed: int = 0,
+        origin: Origin | None = None,
+        search_dirs: tuple[Path, ...] = (),
+    ) -> None:
+        """Load ``name`` from ``search_dirs`` or the shipped folder; ``seed`` seeds JSBSim's
+        random generators (turbulence) for this aircraft alone."""
+        root = find_aircraft(name, tuple(search_dirs))
+        self.name = name
+        self.dt = dt
+        self.origin = origin or Origin()
+        jsbsim.FGJSBBase().debug_lvl = 0  # silent start: no banner, no load chatter
+        fdm = jsbsim.FGFDMExec(None)
+        fdm.set_debug_level(0)
+        fdm.set_aircraft_path(str(root))
+        fdm.set_engine_path(str(aircraft_root() / "Engines"))
+        fdm.set_systems_path(str(root / name))
+        fdm.set_dt(dt)  # before loading: the models size their servo delay lines from dt
+        with native_output() as chatter:
+            try:
+                ok = fdm.load_model(name)
+            except Exception as exc:  # JSBSim raises BaseError (and others) on broken XML
+                ok, error = False, str(exc)
+            else:
+                error = ""
+        if not ok:
+            detail = " ".join((error or chatter.text or "JSBSim rejected the XML").split())
+            raise AircraftError(f"aircraft '{name}' failed to load: {detail}")
+        self.fdm = fdm
+        catalog = property_catalog(fdm)
+        missing = [p for p in (*WRITTEN, *READ.values()) if p not in catalog]
+        if missing:
+            raise AircraftError(f"aircraft '{name}' lacks properties: {', '.join(missing)}")
+        read_only = [p for p in WRITTEN if "W" not in catalog[p]]
+        if read_only:
+            raise AircraftError(f"aircraft '{name}': properties not writable: {read_only}")
+        pm = fdm.get_property_manager()
+        self._read = {k: pm.get_node(v, False) for k, v in READ.items()}
+        self._cmd = [pm.get_node(p, False) for p in (CMD_AILERON, CMD_ELEVATOR, CMD_THROTTLE)]
+        fdm[SEEDS[0]] = seed
+        fdm[SEEDS[1]] = seed
+        self.mass_kg = float(fdm["inertia/mass-slugs"]) * KG_PER_SLUG
+        self._engine_started = False
+
+    # -- commands and stepping --------------------------------------------------------------
+
+    def command(self, aileron: float, elevator: float, throttle: float) -> None:
+        """Normalised surface commands (-1..1) and throttle (0..1), see aircraft/README.md."""
+        self._cmd[0].set_double_value(float(aileron))
+        self._cmd[1].set_double_value(float(elevator))
+        self._cmd[2].set_double_value(float(throttle))
+
+    def run(self) -> bool:
+        """One physics step of dt."""
+        return self.fdm.run()
+
+    # -- reading back -----------------------------------------------------------------------
+
+    def value(self, key: str) -> float:
+        """A READ property by its short key (raw JSBSim units)."""
+        return self._read[key].get_double_value()
+
+    def state(self) -> AircraftState:
+        """Position and velocity in E, Euler angles, body rates, airspeed, alpha, beta (SI)."""
+        r = self._read
+        lat, lon = r["lat"].get_double_value(), r["lon"].get_double_value()
+        m, n = self.origin.radii()
+        north = math.radians(lat - self.origin.lat_deg) * m
+        east = (
+            math.radians(lon - self.origin.lon_deg)
+            * n
+            * math.cos(math.radians(self.origin.lat_deg))
+        )
+        down = self.origin.alt_m - r["h"].get_double_value()
+        return AircraftState(
+            position_m=np.array([north, east, down]),
+            velocity_mps=FT * np.array([r[k].get_double_value() for k in ("vn", "ve", "vd")]),
+            euler_rad=np.array([r[k].get_double_value() for k in ("phi", "theta", "psi")]),
+            rates_rps=np.array([r[k].get_double_value() for k in ("p", "q", "r")]),
+            airspeed_mps=FT * r["vt"].get_double_value(),
+            alpha_rad=r["alpha"].get_double_value(),
+            beta_rad=r["beta"].get_double_value(),
+        )
+
+    def status(self) -> str | None:
+        """'crashed' on ground contact, 'diverged' on NaN/inf, 'lost_control' when the attitude
+        or airspeed leaves any flyable range; None while flying."""
+        r = self._read
+        vals = [r[k].get_double_value() for k in ("lat", "lon", "h", "vt", "phi", "theta", "p")]
+        if not all(math.isfinite(x) for x in vals):
+            return "diverged"
+        if r["wow"].get_double_value() > 0.5 or r["h_agl"].get_double_value() <= 0.0:
+            return "crashed"
+        if FT * vals[3] < 3.0 or abs(vals[5]) > math.radians(85) or abs(vals[6]) > 20.0:
+            return "lost_control"
+        return None
+
+    # -- initial conditions and trim --------------------------------------------------------
+
+    def set_state(
+        self,
+        position_ned_m: Array,
+        airspeed_mps: float,
+        heading_rad: float,
+        alpha: float = 0.0,
+        beta: float = 0.0,
+        phi: float = 0.0,
+        theta: float | None = None,
+        terrain_m: float | None = None,
+    ) -> None:
+        """Set the initial state (still air assumed for alpha/beta) and run_ic. The terrain is
+        at the origin's altitude unless ``terrain_m`` (m above sea level) says otherwise."""
+        fdm = self.fdm
+        lat, lon, alt = self.origin.to_geodetic(np.asarray(position_ned_m, dtype=float))
+        terrain = self.origin.alt_m if terrain_m is None else terrain_m
+        fdm[IC["terrain"]] = terrain / FT
+        fdm[IC["lat"]], fdm[IC["lon"]], fdm[IC["h"]] = lat, lon, alt / FT
+        v = airspeed_mps / FT
+        fdm[IC["u"]] = v * math.cos(alpha) * math.cos(beta)
+        fdm[IC["v"]] = v * math.sin(beta)
+        fdm[IC["w"]] = v * math.sin(alpha) * math.cos(beta)
+        for k in ("p", "q", "r"):
+            fdm[IC[k]] = 0.0
+        fdm[IC["phi"]] = math.degrees(phi)
+        fdm[IC["theta"]] = math.degrees(alpha if theta is None else theta)
+        fdm[IC["psi"]] = math.degrees(heading_rad)
+        fdm.run_ic()
+        if not self._engine_started:  # starting the engine again would reset the motor speed
+            fdm[RUNNING] = -1
+            self._engine_started = True
+
+    def warm_up(self, steps: int) -> None:
+        """Hold the aircraft at its initial condition while the motor speed, the servo delay
+        lines and filters and the throttle lag settle: ``run_ic(); run()`` repeatedly (run_ic
+        resets the rigid-body state but keeps engine and FCS states)."""
+        for _ in range(steps):
+            self.fdm.run_ic()
+            self.fdm.run()
+        self.fdm.run_ic()
+
+    def _trim_residual(self, x: Array, airspeed: float, altitude_m: float, settle: int) -> Array:
+        """Body accelerations of straight level flight for x = (alpha, beta, phi, elevator,
+        aileron, throttle), with the motor and actuators settled at that state (:meth:`warm_up`).
+        Angular accelerations are weighted by 10 (rad/s^2 against m/s^2)."""
+        alpha, beta, phi, elev, ail, thr = x
+        self.fdm[CMD_PITCH_TRIM] = 0.0
+        self.command(ail, elev, thr)
+        pos = np.array([0.0, 0.0, self.origin.alt_m - altitude_m])
+        theta = level_pitch(alpha, beta, phi)
+        # the ground is put well below, so a trim may be asked for at any altitude
+        self.set_state(pos, airspeed, 0.0, alpha, beta, phi, theta, terrain_m=altitude_m - 500)
+        self.warm_up(settle)
+        self.fdm.run()  # accelerations are those of the state at the start of this step
+        lin = FT * np.array([self.value(k) for k in ("udot", "vdot", "wdot")])
+        ang = np.array([self.value(k) for k in ("pdot", "qdot", "rdot")])
+        return np.concatenate([lin, 10.0 * ang])
+
+    def trim(self, airspeed_mps: float, altitude_m: float, settle_s: float = 1.25) -> Trim:
+        """Steady, straight, wings-level flight at ``airspeed_mps`` (still air) at
+        ``altitude_m`` above sea level (ISA).
+
+        Unknowns: alpha, beta, bank, elevator, aileron, throttle (theta from zero flight-path
+        angle); residuals: force and moment balance (:meth:`_trim_residual`). JSBSim's own trim
+        cannot be used: it marches the motor with a fixed 0.5 s step, which diverges for the
+        X8's small propeller inertia (facts 6.4), and it needs a rudder the X8 lacks.
+        """
+        settle = max(1, round(settle_s / self.dt))  # about 5 throttle-lag time constants
+        x0 = np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.5])
+        lo = np.array([-0.3, -0.3, -0.5, -1.0, -1.0, 0.0])
+        hi = np.array([0.5, 0.3, 0.5, 1.0, 1.0, 1.0])
+        sol = least_squares(
+            self._trim_residual, x0, bounds=(lo, hi), args=(airspeed_mps, altitude_m, settle),
+            x_scale=np.array([0.05, 0.02, 0.02, 0.1, 0.05, 0.1]), xtol=1e-12, ftol=1e-12,
+            diff_step=1e-6,
+        )  # fmt: skip
+        alpha, beta, phi, elev, ail, thr = sol.x
+        self._trim_residual(sol.x, airspeed_mps, altitude_m, settle)
+        return Trim(
+            airspeed_mps, alpha, beta, phi, elev, ail, thr,
+            thrust_n=self.value("thrust") * LBF, residual=float(np.max(np.abs(sol.fun))),
+        )  # fmt: skip
+
+
+def start_trimmed(
+    aircraft: JSBSimAircraft,
+    trim: Trim,
+    position_ned_m: Array,
+    heading_rad: float,
+    warm_up_s: float = 1.25,
+    terrain_m: float | None = None,
+) -> None:
+    """Start ``aircraft`` in the air at ``position_ned_m`` flying ``trim`` on ``heading_rad``,
+    with its motor and actuators already settled at the trim commands (no start-up transient)."""
+    aircraft.fdm[CMD_PITCH_TRIM] = 0.0
+    aircraft.command(trim.aileron, trim.elevator, trim.throttle)
+    aircraft.set_state(
+        position_ned_m, trim.airspeed_mps, heading_rad, trim.alpha, trim.beta, trim.phi,
+        trim.theta, terrain_m,
+    )  # fmt: skip
+    aircraft.warm_up(round(warm_up_s / aircraft.dt))
