@@ -14,13 +14,13 @@ north, east, down, metres); ``offset_m`` is d_i in the leader frame B_g (forward
 from __future__ import annotations
 
 import math
-from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 
+from testbed.data_files import data_folder
 from testbed.errors import ScenarioError
 
 # ---------------------------------------------------------------------------------------------
@@ -240,7 +240,7 @@ _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
 
 def shipped_scenarios() -> Path:
     """The folder of scenarios installed with the package."""
-    return Path(str(resources.files("testbed.scenarios")))
+    return data_folder("scenarios")
 
 
 DEFAULT_SCENARIO = "unicycle_m3"

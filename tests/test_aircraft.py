@@ -191,3 +191,77 @@ def test_cli_reports_a_broken_aircraft_folder_in_one_line(tmp_path):
     assert len(errors) == 1 and "agents[0].aircraft" in errors[0] and "broken" in errors[0]
     assert "Traceback" not in proc.stderr + proc.stdout
     assert not [ln for ln in proc.stdout.splitlines() if "XML" in ln]
+
+
+def test_starts_where_the_scenario_says_and_reads_back_in_E():
+    tr = trimmed("skywalker_x8", 18.0)
+    a = JSBSimAircraft("skywalker_x8", origin=ORIGIN)
+    start = np.array([-250.0, 130.0, ORIGIN.alt_m - ALTITUDE_M])
+    heading = math.radians(60.0)
+    from testbed.plants.jsbsim_aircraft import start_trimmed
+
+    start_trimmed(a, tr, start, heading)
+    st = a.state()
+    assert np.allclose(st.position_m, start, atol=0.01)
+    assert math.isclose(st.euler_rad[2], heading, abs_tol=1e-6)
+    assert math.isclose(st.airspeed_mps, 18.0, rel_tol=1e-6)
+    assert math.isclose(st.alpha_rad, tr.alpha, abs_tol=1e-6)
+    # level flight along the heading (beta turns the velocity a little off the nose)
+    v = st.velocity_mps
+    assert abs(v[2]) < 1e-6 and math.isclose(np.linalg.norm(v), 18.0, rel_tol=1e-6)
+    assert abs(math.atan2(v[1], v[0]) - heading) < abs(tr.beta) + 0.02
+    for _ in range(120):  # one second of trimmed flight stays where trim says
+        a.run()
+    st = a.state()
+    assert np.allclose(st.position_m[:2], start[:2] + v[:2], atol=0.3)
+    assert abs(st.position_m[2] - start[2]) < 0.3
+
+
+def test_run_status_reports_crash_divergence_and_loss_of_control():
+    tr = trimmed("skywalker_x8", 18.0)
+    from testbed.plants.jsbsim_aircraft import start_trimmed
+
+    def status_after(setup, seconds=30.0, height=ALTITUDE_M):
+        a = JSBSimAircraft("skywalker_x8", origin=ORIGIN)
+        start_trimmed(a, tr, np.array([0.0, 0.0, ORIGIN.alt_m - height]), 0.0)
+        setup(a)
+        for _ in range(round(seconds * 120)):
+            a.run()
+            s = a.status()
+            if s is not None:
+                return s
+        return None
+
+    assert status_after(lambda a: None, 5.0) is None
+    # gently nose down from 20 m above the ground: impact
+    assert status_after(lambda a: a.command(0.0, 0.1, 0.5), height=ORIGIN.alt_m + 20.0) == "crashed"
+    # a NaN command poisons the state
+    assert status_after(lambda a: a.command(0.0, float("nan"), 0.5)) == "diverged"
+    # full aft stick at zero throttle: stall and departure
+    assert status_after(lambda a: a.command(1.0, -1.0, 0.0)) in ("lost_control", "crashed")
+
+
+def test_each_aircraft_has_its_own_turbulence_seed():
+    tr = trimmed("skywalker_x8", 18.0)
+
+    def turbulence(a):
+        a.fdm["atmosphere/turb-type"] = 3
+        a.fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = 25.0
+        a.fdm["atmosphere/turbulence/milspec/severity"] = 3
+
+    def roll_trace(seed):
+        _, stick = fly(["skywalker_x8"], _trim_schedule([tr]), 5.0, [tr], seeds=[seed],
+                       setup=turbulence)  # fmt: skip
+        return np.array([e[1][0, 0] for e in stick.log])
+
+    a, b, c = roll_trace(1), roll_trace(1), roll_trace(2)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+
+
+def test_a_model_missing_an_interface_property_is_rejected(tmp_path):
+    src = Path(__file__).parents[1] / "aircraft" / "skywalker_x8" / "skywalker_x8.xml"
+    (tmp_path / "x8_renamed").mkdir()
+    text = src.read_text().replace("fcs/aileron-pos-rad", "fcs/aileron-pos-renamed")
+    (tmp_path / "x8_renamed" / "x8_renamed.xml").write_text(text)
+    with pytest.raises(AircraftError, match="lacks properties: fcs/aileron-pos-rad"):
+        JSBSimAircraft("x8_renamed", search_dirs=(tmp_path,))

@@ -18,13 +18,14 @@ import os
 import sys
 import tempfile
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import jsbsim
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
+
+from testbed.data_files import data_folder
 
 Array = NDArray[np.float64]
 FT = 0.3048  # m per ft
@@ -129,7 +130,7 @@ def property_catalog(fdm: jsbsim.FGFDMExec) -> dict[str, str]:
 
 def aircraft_root() -> Path:
     """The installed ``aircraft/`` folder (JSBSim aircraft directories plus ``Engines/``)."""
-    return Path(str(resources.files("testbed.aircraft")))
+    return data_folder("aircraft")
 
 
 def available_aircraft(search_dirs: tuple[Path, ...] = ()) -> list[str]:
