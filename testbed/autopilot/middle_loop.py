@@ -1,0 +1,149 @@
+"""The middle loop of Sec. VI: from the formation law's (p_d, s_d, u) to RC PWM for FBWA.
+
+Run at the control rate (T_s = 0.1 s in the paper), vectorised over n aircraft. Course angles
+come from the velocity vector in E (NED), never from the attitude:
+
+- pitch: the course (flight-path) angle theta_i = arcsin(-v_down / |v|) tracks
+  theta_d = arcsin(-e3^T p_d / s_d) through a PID with feedforward theta_d; the output is the
+  FBWA pitch target within [theta_min, theta_max];
+- roll: the course psi_i = atan2(v_east, v_north) tracks psi_d = atan2(e2^T p_d, e1^T p_d), the
+  error wrapped to (-pi, pi]; feedforward is the coordinated-turn bank
+  arctan(psi_d_dot s_i / g) cos(theta_hat), with psi_d_dot computed exactly from p_d and its rate
+  p_d_dot (8); the output is the FBWA roll target within [phi_min, phi_max];
+- speed: u' = u + s_a - s (s_a airspeed, s ground speed), saturated to [ARSPD_FBW_MIN,
+  ARSPD_FBW_MAX] as u''; a throttle PID makes s_a track u'' with feedforward
+  T0 + T1 (u'' - s0) + T_phi (1/cos^2(phi_hat) - 1) (TRIM_THROTTLE, TRIM_ARSPD_CM, TECS_RLL2THR);
+  the derivative of u'' - s_a is the PID's filtered backward-Euler difference;
+- output: the three targets as PWM through the FBWA's own linear mapping, in one
+  RC_CHANNELS_OVERRIDE frame per aircraft (:mod:`.rc_override`), as the paper's Raspberry Pi sent.
+
+Angles in rad, speeds in m/s, throttle as a fraction 0..1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from testbed.autopilot.fbwa import FBWAParams, pitch_pwm, roll_pwm, throttle_pwm
+from testbed.autopilot.pid import PID, PIDGains
+from testbed.autopilot.rc_override import RcOverrideEncoder
+
+Array = NDArray[np.float64]
+G = 9.81  # m/s^2, Sec. VI
+
+
+@dataclass(frozen=True)
+class MiddleLoopParams:
+    """Gains and limits of the three loops. The attitude limits are those of the FBWA."""
+
+    pitch: PIDGains = field(
+        default_factory=lambda: PIDGains(kp=1.0, ki=0.1, kd=0.0, lo=-0.349, hi=0.349)
+    )
+    roll: PIDGains = field(
+        default_factory=lambda: PIDGains(kp=1.0, ki=0.02, kd=0.0, lo=-0.873, hi=0.873)
+    )
+    throttle: PIDGains = field(
+        default_factory=lambda: PIDGains(kp=0.05, ki=0.02, kd=0.0, lo=0.0, hi=1.0, tau_d=0.2)
+    )
+    ARSPD_FBW_MIN: float = 12.0  # m/s
+    ARSPD_FBW_MAX: float = 25.0  # m/s
+    TRIM_THROTTLE: float = 0.54  # T0, fraction (the X8's trim throttle at 18 m/s)
+    TRIM_ARSPD_CM: float = 1800.0  # s0 in cm/s, as the ArduPlane parameter
+    T1: float = 0.03  # throttle per m/s of demanded airspeed above s0
+    TECS_RLL2THR: float = 0.1  # T_phi, throttle fraction per unit of 1/cos^2(phi) - 1
+
+
+@dataclass
+class MiddleLoopOutput:
+    """Targets for the FBWA (rad, fraction), the PWM sent, and the frames (one per aircraft)."""
+
+    roll_target: Array
+    pitch_target: Array
+    throttle: Array
+    pwm: Array  # (n, 3): roll, pitch, throttle (us)
+    frames: list[bytes]
+    airspeed_demand: Array
+
+
+def wrap_pi(angle: Array) -> Array:
+    """Wrap angles to (-pi, pi]."""
+    return np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2 * np.pi)
+
+
+def course_angles(velocity: Array) -> tuple[Array, Array]:
+    """(theta, psi): flight-path and course angles of velocities (n, 3) in NED (rad)."""
+    speed = np.linalg.norm(velocity, axis=1)
+    theta = np.arcsin(np.clip(-velocity[:, 2] / speed, -1.0, 1.0))
+    psi = np.arctan2(velocity[:, 1], velocity[:, 0])
+    return theta, psi
+
+
+def desired_course_rate(p_d: Array, p_d_dot: Array) -> Array:
+    """d/dt atan2(p_y, p_x) = (p_x p_y' - p_y p_x') / (p_x^2 + p_y^2), rad/s."""
+    px, py = p_d[:, 0], p_d[:, 1]
+    return (px * p_d_dot[:, 1] - py * p_d_dot[:, 0]) / (px * px + py * py)
+
+
+class MiddleLoop:
+    """Sec. VI middle loop for n aircraft at period ``dt`` (s)."""
+
+    def __init__(
+        self,
+        n: int,
+        dt: float,
+        params: MiddleLoopParams | None = None,
+        fbwa: FBWAParams | None = None,
+        target_systems: list[int] | None = None,
+    ) -> None:
+        self.p = params or MiddleLoopParams()
+        self.fbwa = fbwa or FBWAParams()
+        self.pitch = PID(n, self.p.pitch, dt)
+        self.roll = PID(n, self.p.roll, dt)
+        self.throttle = PID(n, self.p.throttle, dt)
+        systems = target_systems or list(range(1, n + 1))
+        self.encoders = [RcOverrideEncoder(target_system=s) for s in systems]
+
+    def step(
+        self,
+        p_d: Array,
+        p_d_dot: Array,
+        s_d: Array,
+        u: Array,
+        velocity: Array,
+        airspeed: Array,
+        phi_hat: Array,
+        theta_hat: Array,
+    ) -> MiddleLoopOutput:
+        """One control period.
+
+        Args:
+            p_d, p_d_dot: (n, 3) desired velocity (6) and its rate (8), NED (m/s, m/s^2).
+            s_d: (n,) desired speed (7); u: (n,) speed-dynamics input (13) (m/s).
+            velocity: (n, 3) estimated velocity in NED (m/s); airspeed: (n,) (m/s).
+            phi_hat, theta_hat: (n,) estimated roll and pitch attitude (rad).
+        """
+        p = self.p
+        theta_i, psi_i = course_angles(velocity)
+        theta_d = np.arcsin(np.clip(-p_d[:, 2] / s_d, -1.0, 1.0))
+        psi_d = np.arctan2(p_d[:, 1], p_d[:, 0])
+        s = np.linalg.norm(velocity, axis=1)
+        pitch_cmd = self.pitch.step(theta_d - theta_i, feedforward=theta_d)
+        ff_roll = np.arctan(desired_course_rate(p_d, p_d_dot) * s / G) * np.cos(theta_hat)
+        roll_cmd = self.roll.step(wrap_pi(psi_d - psi_i), feedforward=ff_roll)
+        u1 = u + airspeed - s
+        u2 = np.clip(u1, p.ARSPD_FBW_MIN, p.ARSPD_FBW_MAX)
+        s0 = p.TRIM_ARSPD_CM / 100.0
+        ff_thr = (
+            p.TRIM_THROTTLE + p.T1 * (u2 - s0) + p.TECS_RLL2THR * (1.0 / np.cos(phi_hat) ** 2 - 1)
+        )
+        thr_cmd = self.throttle.step(u2 - airspeed, feedforward=ff_thr)
+        pwm = np.stack(
+            [roll_pwm(roll_cmd, self.fbwa), pitch_pwm(pitch_cmd, self.fbwa),
+             throttle_pwm(thr_cmd, self.fbwa)], axis=1,
+        )  # fmt: skip
+        pwm = np.rint(pwm)
+        frames = [e.encode(*pwm[k]) for k, e in enumerate(self.encoders)]
+        return MiddleLoopOutput(roll_cmd, pitch_cmd, thr_cmd, pwm, frames, u2)
