@@ -48,6 +48,8 @@ class Built:
     v: Array
     a1_checks: list[A1Check] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    source: str = ""
+    """The scenario file (relative aircraft_dirs are resolved against its folder)."""
 
     def law(self) -> FormationLaw:
         """A fresh formation law for these gains."""
@@ -126,7 +128,7 @@ def build(scenario: Scenario, source: str, node: yaml.Node | None = None) -> Bui
     env_lo, env_hi = leader.speed_envelope(d, scenario.duration_s)
     checks = check_proposition1(graph, alpha, gains.nu2, lows, highs, env_lo, env_hi)
     warnings.extend(c.message() for c in checks if not c.guaranteed)
-    return Built(scenario, graph, d, gains, leader, q0, s0, R0, v, checks, warnings)
+    return Built(scenario, graph, d, gains, leader, q0, s0, R0, v, checks, warnings, source)
 
 
 def load_and_build(

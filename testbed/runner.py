@@ -47,8 +47,10 @@ class RunOutput:
 
 
 def make_simulation(built: Built, keep_series: bool = True) -> tuple[Simulation, Recorder]:
-    """Wire plant, leader, sensing, control and recorder for a unicycle scenario."""
+    """Wire plant, leader, sensing, control and recorder for the scenario's plant."""
     sc = built.scenario
+    if sc.plant == "jsbsim":
+        return aircraft_simulation(built, keep_series)
     return unicycle_simulation(
         built.law(),
         built.leader,
@@ -82,6 +84,52 @@ def unicycle_simulation(
         recorder,
     ]
     return Simulation(physics_hz, n_ticks, UnicyclePlantBlock(plant), blocks), recorder
+
+
+def aircraft_simulation(built: Built, keep_series: bool = True) -> tuple[Simulation, Recorder]:
+    """JSBSim X8s under FBWA, the Sec. VI middle loop and the law (ideal sensing, instant links).
+
+    Each aircraft starts trimmed for straight level flight at its initial speed, heading and
+    altitude; its JSBSim random seed is spawned from the scenario seed (one per aircraft).
+    """
+    from testbed.aircraft_blocks import AircraftAgentsBlock, MiddleLoopBlock
+    from testbed.autopilot.fbwa_block import FBWABlock
+    from testbed.autopilot.middle_loop import MiddleLoop
+    from testbed.build import aircraft_dirs
+    from testbed.plants.aircraft_fleet import AircraftFleet
+    from testbed.plants.jsbsim_aircraft import JSBSimAircraft, Origin, Trim, start_trimmed
+
+    sc = built.scenario
+    dt = sc.dt_s
+    origin = Origin(sc.origin.lat_deg, sc.origin.lon_deg, sc.origin.alt_m)
+    seeds = np.random.SeedSequence([sc.seed, 0x7E57, 1]).generate_state(len(sc.agents))
+    dirs = aircraft_dirs(sc, built.source)
+    trims: dict[tuple[str, float, float], Trim] = {}
+    fleet = []
+    for k, agent in enumerate(sc.agents):
+        a = JSBSimAircraft(agent.aircraft, dt, int(seeds[k]), origin, dirs)
+        altitude = origin.alt_m - agent.initial.position_m[2]
+        key = (agent.aircraft, agent.initial.speed_mps, altitude)
+        if key not in trims:
+            trims[key] = a.trim(agent.initial.speed_mps, altitude)
+        heading = float(np.radians(agent.initial.heading_deg))
+        start_trimmed(a, trims[key], np.asarray(agent.initial.position_m), heading)
+        fleet.append(a)
+    control = sc.period_ticks(sc.rates_hz.control)
+    autopilot_hz = sc.rates_hz.autopilot or 60.0
+    n = len(fleet)
+    recorder = Recorder(built.d, control, sc.n_ticks // control + 1, sc.rates_hz.physics,
+                        keep_series)  # fmt: skip
+    blocks = [
+        VirtualLeaderBlock(built.leader, control),
+        AircraftAgentsBlock(control),
+        IdealSensingBlock(built.graph, control),
+        FormationControlBlock(built.law(), control),
+        MiddleLoopBlock(MiddleLoop(n, 1.0 / sc.rates_hz.control), control),
+        recorder,
+        FBWABlock(n, sc.period_ticks(autopilot_hz), autopilot_hz),
+    ]
+    return Simulation(sc.rates_hz.physics, sc.n_ticks, AircraftFleet(fleet), blocks), recorder
 
 
 def run_built(built: Built, keep_series: bool = True, progress: bool = False) -> RunOutput:

@@ -182,7 +182,7 @@ class Scenario(_Model):
     description: str = ""
     seed: Annotated[int, Field(ge=0, le=2**63 - 1, strict=True)] = 1
     duration_s: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)]
-    plant: Literal["unicycle"]
+    plant: Literal["unicycle", "jsbsim"]
     aircraft_dirs: list[str] = []
     dimension: Annotated[int, Field(ge=2, le=64, strict=True)] = 3
     rates_hz: Rates = Rates()
@@ -458,6 +458,8 @@ def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None)
 
     m = scenario.dimension
     rates = scenario.rates_hz
+    if scenario.plant == "jsbsim" and m != 3:
+        fail(("dimension",), f"plant jsbsim flies in 3 dimensions, got {m}")
     for name in ("control", "autopilot", "gps", "network"):
         rate = getattr(rates, name)
         if rate is None:

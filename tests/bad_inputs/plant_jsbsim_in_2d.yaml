@@ -1,4 +1,4 @@
-# expect: plant | 'unicycle'
+# expect: dimension | plant jsbsim flies in 3 dimensions
 name: bad_base
 duration_s: 2
 plant: jsbsim
