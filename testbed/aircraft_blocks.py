@@ -39,17 +39,19 @@ class AircraftAgentsBlock:
     name = "agents"
     at_end = True
 
-    def __init__(self, period_ticks: int) -> None:
+    def __init__(self, period_ticks: int, n: int) -> None:
+        """``n`` followers: the first n aircraft of the fleet (a flying leader comes after)."""
         self.period_ticks = period_ticks
+        self.n = n
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
         st = bus["aircraft"]
-        v = st.velocity_mps
-        n = len(v)
+        n = self.n
+        v = st.velocity_mps[:n]
         e1 = np.zeros((n, 3))
         e1[:, 0] = 1.0
         bus["agents"] = AgentStates(
-            q=st.position_m, q_dot=v, s=np.linalg.norm(v, axis=1), R=velocity_frames(v), v=e1
+            q=st.position_m[:n], q_dot=v, s=np.linalg.norm(v, axis=1), R=velocity_frames(v), v=e1
         )
         return None
 
@@ -60,17 +62,76 @@ class MiddleLoopBlock:
     name = "middle_loop"
     at_end = False
 
-    def __init__(self, loop: MiddleLoop, period_ticks: int) -> None:
+    def __init__(self, loop: MiddleLoop, period_ticks: int, n: int) -> None:
         self.loop = loop
         self.period_ticks = period_ticks
+        self.n = n
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
         law = bus["law"]
         st = bus["aircraft"]
+        n = self.n
         out = self.loop.step(
-            law.p_d, law.p_d_dot, law.s_d, law.u, st.velocity_mps, st.airspeed_mps,
-            st.euler_rad[:, 0], st.euler_rad[:, 1],
+            law.p_d, law.p_d_dot, law.s_d, law.u, st.velocity_mps[:n], st.airspeed_mps[:n],
+            st.euler_rad[:n, 0], st.euler_rad[:n, 1],
         )  # fmt: skip
         bus["rc.frames"] = out.frames
         bus["middle_loop"] = out
+        return None
+
+
+class AircraftLeaderBlock:
+    """The leader is the last aircraft of the fleet: publish its signals for the followers.
+
+    ``leader`` carries the leader's true position, velocity and R_g (from its velocity, phi_g = 0)
+    with q_g_ddot, R_g_dot and R_g_ddot by filtered differentiation
+    (:class:`~testbed.leaders.estimator.LeaderEstimator`): the broadcast a follower would get.
+    """
+
+    name = "leader"
+    at_end = True
+
+    def __init__(self, index: int, period_ticks: int, estimator) -> None:
+        self.index = index
+        self.period_ticks = period_ticks
+        self.estimator = estimator
+        self._last_tick = -1
+
+    def step(self, tick: int, t: float, bus: Bus) -> str | None:
+        st = bus["aircraft"]
+        k = self.index
+        if tick != self._last_tick:  # the final sample must not count as another period
+            bus["leader"] = self.estimator.update(st.position_m[k], st.velocity_mps[k])
+            self._last_tick = tick
+        return None
+
+
+class LeaderGuidanceBlock:
+    """L1 path following with altitude and speed hold for the leader, as RC override frames."""
+
+    name = "leader_guidance"
+    at_end = False
+
+    def __init__(self, guidance, index: int, period_ticks: int, params) -> None:
+        from testbed.autopilot.rc_override import RcOverrideEncoder
+
+        self.guidance = guidance
+        self.index = index
+        self.period_ticks = period_ticks
+        self.params = params
+        self.encoder = RcOverrideEncoder(target_system=index + 1)
+
+    def step(self, tick: int, t: float, bus: Bus) -> str | None:
+        from testbed.autopilot.fbwa import pitch_pwm, roll_pwm, throttle_pwm
+
+        st = bus["aircraft"]
+        k = self.index
+        roll, pitch, thr = self.guidance.step(
+            st.position_m[k], st.velocity_mps[k], float(st.airspeed_mps[k]),
+            float(st.euler_rad[k, 1]),
+        )  # fmt: skip
+        p = self.params
+        pwm = [round(float(x)) for x in (roll_pwm(roll, p), pitch_pwm(pitch, p),
+                                          throttle_pwm(thr, p))]  # fmt: skip
+        bus["rc.frames.leader"] = [self.encoder.encode(*pwm)]
         return None

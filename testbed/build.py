@@ -120,6 +120,11 @@ def build(scenario: Scenario, source: str, node: yaml.Node | None = None) -> Bui
     v[:, 0] = 1.0
 
     warnings: list[str] = []
+    if scenario.leader.kind == "aircraft" and scenario.plant == "unicycle":
+        warnings.append(
+            "leader.kind is aircraft but the plant is unicycle: the leader flies its path as a "
+            "virtual leader (analytic motion, true derivatives)"
+        )
     if not np.any(alpha > 0):
         warnings.append(
             "every alpha_i is 0: no agent measures the leader's position, so only (O1) and (O2) "

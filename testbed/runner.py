@@ -120,16 +120,58 @@ def aircraft_simulation(built: Built, keep_series: bool = True) -> tuple[Simulat
     n = len(fleet)
     recorder = Recorder(built.d, control, sc.n_ticks // control + 1, sc.rates_hz.physics,
                         keep_series)  # fmt: skip
+    leader_blocks: list = [VirtualLeaderBlock(built.leader, control)]
+    frame_keys: tuple[str, ...] = ("rc.frames",)
+    if sc.leader.kind == "aircraft":
+        leader_blocks, frame_keys = _aircraft_leader(built, fleet, origin, dirs, control)
     blocks = [
-        VirtualLeaderBlock(built.leader, control),
-        AircraftAgentsBlock(control),
+        *leader_blocks[:1],
+        AircraftAgentsBlock(control, n),
         IdealSensingBlock(built.graph, control),
         FormationControlBlock(built.law(), control),
-        MiddleLoopBlock(MiddleLoop(n, 1.0 / sc.rates_hz.control), control),
+        MiddleLoopBlock(MiddleLoop(n, 1.0 / sc.rates_hz.control), control, n),
+        *leader_blocks[1:],
         recorder,
-        FBWABlock(n, sc.period_ticks(autopilot_hz), autopilot_hz),
+        FBWABlock(len(fleet), sc.period_ticks(autopilot_hz), autopilot_hz, frame_keys=frame_keys),
     ]
     return Simulation(sc.rates_hz.physics, sc.n_ticks, AircraftFleet(fleet), blocks), recorder
+
+
+def _aircraft_leader(built: Built, fleet: list, origin, dirs, control: int):
+    """Append the leader X8 to ``fleet`` (last), started trimmed at the start of its path, and
+    return its blocks (signals for the followers first, guidance after) and the frame keys."""
+    from testbed.aircraft_blocks import AircraftLeaderBlock, LeaderGuidanceBlock
+    from testbed.autopilot.fbwa import FBWAParams
+    from testbed.autopilot.leader_guidance import (
+        LeaderGuidance,
+        LeaderGuidanceParams,
+        rectangle_waypoints,
+    )
+    from testbed.leaders.estimator import LeaderEstimator
+    from testbed.plants.jsbsim_aircraft import JSBSimAircraft, start_trimmed
+
+    sc = built.scenario
+    spec = sc.leader
+    path = spec.path
+    seed = int(np.random.SeedSequence([sc.seed, 0x7E57, 2]).generate_state(1)[0])
+    a = JSBSimAircraft(spec.aircraft, sc.dt_s, seed, origin, dirs)
+    trim = a.trim(path.speed_mps, origin.alt_m + path.altitude_m)
+    start = built.leader.sample(0.0)
+    heading = float(np.arctan2(start.q_g_dot[0, 1], start.q_g_dot[0, 0]))
+    start_trimmed(a, trim, start.q_g[0], heading)
+    index = len(fleet)
+    fleet.append(a)
+    T = 1.0 / sc.rates_hz.control
+    guidance = LeaderGuidance(
+        rectangle_waypoints(path.length_m, path.width_m, path.center_m, path.clockwise),
+        path.altitude_m, path.speed_mps, trim.theta, trim.throttle, T,
+        LeaderGuidanceParams(roll_limit_rad=float(np.radians(spec.roll_limit_deg))),
+    )  # fmt: skip
+    blocks = [
+        AircraftLeaderBlock(index, control, LeaderEstimator(T, spec.estimator_tau_s)),
+        LeaderGuidanceBlock(guidance, index, control, FBWAParams()),
+    ]
+    return blocks, ("rc.frames", "rc.frames.leader")
 
 
 def run_built(built: Built, keep_series: bool = True, progress: bool = False) -> RunOutput:
@@ -147,7 +189,14 @@ def run_built(built: Built, keep_series: bool = True, progress: bool = False) ->
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - start
-    return RunOutput(result, recorder, summarise(built, result, recorder, wall))
+    summary = summarise(built, result, recorder, wall)
+    failed = getattr(sim.plant, "failed", None)
+    if failed is not None:  # which aircraft ended the run (the leader flies last in the fleet)
+        index, status = failed
+        ids = [a.id for a in built.scenario.agents]
+        summary["failed"] = {"aircraft": ids[index] if index < len(ids) else "leader",
+                             "status": status, "at_s": result.sim_time_s}  # fmt: skip
+    return RunOutput(result, recorder, summary)
 
 
 def summarise(built: Built, result: RunResult, rec: Recorder, wall_s: float) -> dict[str, Any]:

@@ -120,11 +120,39 @@ class RectanglePath(_Model):
 Path_ = Annotated[LinePath | CirclePath | RectanglePath, Field(discriminator="type")]
 
 
-class Leader(_Model):
-    """The leader. ``virtual``: analytic motion along ``path``."""
+class VirtualLeaderSpec(_Model):
+    """A virtual leader: analytic motion along ``path`` (true derivatives for the law)."""
 
     kind: Literal["virtual"] = "virtual"
     path: Path_
+
+
+class AircraftLeaderSpec(_Model):
+    """An aircraft leader (plant jsbsim): an X8 under FBWA flying ``path`` (a rectangle) with an
+    L1 path follower (bank within ``roll_limit_deg``) and altitude and speed hold. Followers get
+    its position and velocity and estimate the other leader signals by filtered differentiation
+    (time constant ``estimator_tau_s``). On the unicycle plant the leader flies the same path as
+    a virtual leader (the build says so in a warning)."""
+
+    kind: Literal["aircraft"]
+    aircraft: Annotated[str, Field(pattern=r"^[A-Za-z0-9_.\-]+$", max_length=100)] = "skywalker_x8"
+    path: RectanglePath
+    estimator_tau_s: Annotated[float, BeforeValidator(_number), Field(gt=0, le=10)] = 0.3
+    roll_limit_deg: Annotated[float, BeforeValidator(_number), Field(gt=0, le=60)] = 30.0
+
+
+def _default_kind(value: Any) -> Any:
+    """A leader without ``kind`` is virtual (the original form of the field)."""
+    if isinstance(value, dict) and "kind" not in value:
+        return {"kind": "virtual", **value}
+    return value
+
+
+Leader = Annotated[
+    VirtualLeaderSpec | AircraftLeaderSpec,
+    Field(discriminator="kind"),
+    BeforeValidator(_default_kind),
+]
 
 
 class Initial(_Model):
@@ -243,7 +271,7 @@ def shipped_scenarios() -> Path:
     return data_folder("scenarios")
 
 
-DEFAULT_SCENARIO = "unicycle_m3"
+DEFAULT_SCENARIO = "paper_2019_rectangle"
 
 
 def resolve_scenario_path(name_or_path: str | None) -> Path:
@@ -251,7 +279,7 @@ def resolve_scenario_path(name_or_path: str | None) -> Path:
     if name_or_path is None:
         return shipped_scenarios() / f"{DEFAULT_SCENARIO}.yaml"
     path = Path(name_or_path)
-    if path.exists() or path.suffix in (".yaml", ".yml") or "/" in name_or_path:
+    if path.is_file() or path.suffix in (".yaml", ".yml") or "/" in name_or_path:
         return path
     shipped = shipped_scenarios() / f"{name_or_path}.yaml"
     return shipped if shipped.exists() else path

@@ -77,7 +77,9 @@ def test_wraparound_turns_the_short_way_and_limits_hold():
     vel = np.array([[-18.0, -18.0 * math.tan(math.radians(1.0)), 0.0], [0.0, -18.0, 0.0]])
     out = loop.step(p_d, np.zeros((2, 3)), np.linalg.norm(p_d, axis=1), np.full(2, 18.0),
                     vel, np.full(2, 18.0), np.zeros(2), np.zeros(2))  # fmt: skip
-    assert -0.1 < out.roll_target[0] < 0.0
+    err = -math.radians(2.0)
+    g = loop.p.roll
+    assert out.roll_target[0] == pytest.approx(g.kp * err + g.ki * err * 0.1, rel=1e-6)
     # opposite course: the roll target saturates at the FBWA limit exactly
     assert abs(out.roll_target[1]) == pytest.approx(math.radians(50.0), rel=1e-3)
     # a steep climb demand saturates pitch at the limit

@@ -39,3 +39,14 @@ def test_x8_run_repeats_bit_for_bit(tmp_path):
         )
     assert tables[0].equals(tables[1])
     assert tables[0].column("time_s").to_pylist()[-1] == 20.0
+
+
+def test_a_crash_is_reported_with_the_aircraft_that_crashed():
+    # give uav2 a slot 5 m below the ground (the leader flies 100 m up): it flies into it
+    built = load_and_build(
+        "x8_virtual_rectangle", overrides=["agents.uav2.offset_m=[-10, -10, 105]"], duration_s=60.0
+    )
+    out = run_built(built, keep_series=False)
+    s = out.summary
+    assert s["status"] in ("crashed", "lost_control")
+    assert s["failed"]["aircraft"] == "uav2" and s["sim_time_s"] < 60.0

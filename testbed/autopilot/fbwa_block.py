@@ -29,17 +29,26 @@ class FBWABlock:
         rate_hz: float,
         params: FBWAParams | None = None,
         initial_pwm: tuple[float, float, float] = (1500.0, 1500.0, 1000.0),
+        frame_keys: tuple[str, ...] = ("rc.frames",),
     ) -> None:
+        """``frame_keys``: bus keys whose frame lists, concatenated in order, cover aircraft
+        0..n-1 (e.g. the followers' middle loop, then a leader's guidance)."""
+        self.frame_keys = frame_keys
         self.period_ticks = period_ticks
         self.fbwa = FBWA(n, rate_hz, params)
         self.decoders = [RcOverrideDecoder(system_id=k + 1) for k in range(n)]
         self.pwm = np.tile(np.asarray(initial_pwm, dtype=float), (n, 1))  # roll, pitch, thr
-        self._last_frames: list | None = None
+        self._last_frames: tuple | None = None
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
-        frames = bus.get("rc.frames")
-        if frames is not None and frames is not self._last_frames:  # each frame decoded once
-            self._last_frames = frames
+        lists = tuple(bus.get(key) for key in self.frame_keys)
+        frames = None
+        if all(x is not None for x in lists) and (
+            self._last_frames is None
+            or any(a is not b for a, b in zip(lists, self._last_frames, strict=True))
+        ):  # each new frame decoded once
+            self._last_frames = lists
+            frames = [f for x in lists for f in x]
             for k, frame in enumerate(frames):
                 if frame is None:
                     continue

@@ -42,17 +42,19 @@ class MiddleLoopParams:
     pitch: PIDGains = field(
         default_factory=lambda: PIDGains(kp=1.0, ki=0.1, kd=0.0, lo=-0.349, hi=0.349)
     )
-    roll: PIDGains = field(
-        default_factory=lambda: PIDGains(kp=1.0, ki=0.02, kd=0.0, lo=-0.873, hi=0.873)
+    roll: PIDGains = field(  # rad of bank per rad of course error
+        default_factory=lambda: PIDGains(kp=3.0, ki=0.02, kd=0.0, lo=-0.873, hi=0.873)
     )
+    # tuned so that the X8's speed step response is first order with a pole near the law's
+    # -0.4 1/s (Sec. VII), measured by tests/test_speed_pole.py (0.43 1/s)
     throttle: PIDGains = field(
-        default_factory=lambda: PIDGains(kp=0.05, ki=0.02, kd=0.0, lo=0.0, hi=1.0, tau_d=0.2)
+        default_factory=lambda: PIDGains(kp=0.02, ki=0.008, kd=0.0, lo=0.0, hi=1.0, tau_d=0.2)
     )
     ARSPD_FBW_MIN: float = 12.0  # m/s
     ARSPD_FBW_MAX: float = 25.0  # m/s
     TRIM_THROTTLE: float = 0.54  # T0, fraction (the X8's trim throttle at 18 m/s)
     TRIM_ARSPD_CM: float = 1800.0  # s0 in cm/s, as the ArduPlane parameter
-    T1: float = 0.03  # throttle per m/s of demanded airspeed above s0
+    T1: float = 0.01  # throttle per m/s of demanded airspeed above s0
     TECS_RLL2THR: float = 0.1  # T_phi, throttle fraction per unit of 1/cos^2(phi) - 1
 
 

@@ -1,0 +1,57 @@
+"""What followers make of a leader's broadcast: q_g, q_g_dot as received, and q_g_ddot, R_g,
+R_g_dot, R_g_ddot by filtered differentiation (Sec. VI: R_g from the leader's velocity, phi_g = 0).
+
+Every sample period T the estimator takes the leader's position and velocity (E, NED; m, m/s).
+R_g has its first column along the velocity, zero roll (yaw then pitch). Derivatives are
+backward-Euler differences through first-order low-pass filters of time constant ``tau_s``:
+q_g_ddot from q_g_dot, R_g_dot from R_g, R_g_ddot from the filtered R_g_dot. The filters trade
+noise for lag; the first samples (no history yet) give zero derivatives.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+def velocity_frame(velocity: Array) -> Array:
+    """R (3, 3) with R e1 along ``velocity`` (NED) and zero roll: yaw psi, then pitch theta."""
+    psi = np.arctan2(velocity[1], velocity[0])
+    speed = float(np.linalg.norm(velocity))
+    theta = np.arcsin(np.clip(-velocity[2] / speed, -1.0, 1.0)) if speed > 0 else 0.0
+    cp, sp, ct, st = np.cos(psi), np.sin(psi), np.cos(theta), np.sin(theta)
+    return np.array([[cp * ct, -sp, cp * st], [sp * ct, cp, sp * st], [-st, 0.0, ct]])
+
+
+class LeaderEstimator:
+    """Filtered differentiation of the leader's state, one sample every ``period_s``."""
+
+    def __init__(self, period_s: float, tau_s: float = 0.3) -> None:
+        self.T = float(period_s)
+        self.a = self.T / (self.T + tau_s)  # backward-Euler first-order low-pass
+        self._v = None
+        self._R = None
+        self._R_dot_raw = None
+        self.q_g_ddot = np.zeros(3)
+        self.R_g_dot = np.zeros((3, 3))
+        self.R_g_ddot = np.zeros((3, 3))
+
+    def update(self, q_g: Array, q_g_dot: Array) -> tuple[Array, Array, Array, Array, Array, Array]:
+        """Take a sample; return (q_g, q_g_dot, q_g_ddot, R_g, R_g_dot, R_g_ddot)."""
+        R = velocity_frame(q_g_dot)
+        if self._v is not None:
+            acc = (q_g_dot - self._v) / self.T
+            self.q_g_ddot = self.q_g_ddot + self.a * (acc - self.q_g_ddot)
+            R_dot = (R - self._R) / self.T
+            previous = self.R_g_dot.copy()
+            self.R_g_dot = self.R_g_dot + self.a * (R_dot - self.R_g_dot)
+            if self._R_dot_raw is not None:
+                R_ddot = (self.R_g_dot - previous) / self.T
+                self.R_g_ddot = self.R_g_ddot + self.a * (R_ddot - self.R_g_ddot)
+            self._R_dot_raw = R_dot
+        self._v = np.array(q_g_dot, dtype=float)
+        self._R = R
+        return (np.array(q_g, dtype=float), self._v.copy(), self.q_g_ddot.copy(), R,
+                self.R_g_dot.copy(), self.R_g_ddot.copy())  # fmt: skip
