@@ -36,3 +36,14 @@ def test_paper_experiment_runs_on_the_unicycle_plant_too():
     s = run_built(built, keep_series=False).summary
     assert s["status"] == "completed"
     assert all(a["converged_at_s"] is not None for a in s["agents"])
+
+
+@pytest.mark.parametrize(
+    ("name", "converge_s"), [("paper_2019_catchup", 120.0), ("x8_virtual_circle", 60.0)]
+)
+def test_catch_up_and_circle_scenarios_converge(name, converge_s):
+    s = run_built(load_and_build(name), keep_series=False).summary
+    assert s["status"] == "completed"
+    for agent in s["agents"]:
+        assert agent["converged_at_s"] is not None and agent["converged_at_s"] <= converge_s, agent
+        assert agent["rms_position_error_steady_m"] <= 5.0, agent
