@@ -16,21 +16,9 @@ from numpy.typing import NDArray
 from testbed.autopilot.middle_loop import MiddleLoop
 from testbed.formation import AgentStates
 from testbed.sim import Bus
+from testbed.so_m import velocity_frames
 
 Array = NDArray[np.float64]
-
-
-def velocity_frames(velocity: Array) -> Array:
-    """R (n, 3, 3) with R e1 along each velocity (NED) and zero roll: yaw then pitch (3-2-1)."""
-    psi = np.arctan2(velocity[:, 1], velocity[:, 0])
-    speed = np.linalg.norm(velocity, axis=1)
-    theta = np.arcsin(np.clip(-velocity[:, 2] / np.where(speed > 0, speed, 1.0), -1.0, 1.0))
-    cp, sp, ct, st = np.cos(psi), np.sin(psi), np.cos(theta), np.sin(theta)
-    R = np.zeros((len(psi), 3, 3))
-    R[:, 0, 0], R[:, 0, 1], R[:, 0, 2] = cp * ct, -sp, cp * st
-    R[:, 1, 0], R[:, 1, 1], R[:, 1, 2] = sp * ct, cp, sp * st
-    R[:, 2, 0], R[:, 2, 2] = -st, ct
-    return R
 
 
 class AircraftAgentsBlock:

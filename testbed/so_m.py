@@ -110,3 +110,18 @@ def rotation_taking_e1_to(c: Array) -> Array:
         + (cos_a - 1.0) * (np.outer(e1, e1) + np.outer(w, w))
         + sin_a * (np.outer(w, e1) - np.outer(e1, w))
     )
+
+
+def velocity_frames(velocity: Array) -> Array:
+    """R (n, 3, 3) with R e1 along each velocity (NED) and zero roll: yaw psi, then pitch theta
+    (the 3-2-1 convention of Sec. VI for R_g and for an aircraft's unicycle attitude R_i)."""
+    velocity = np.asarray(velocity, dtype=float)
+    psi = np.arctan2(velocity[:, 1], velocity[:, 0])
+    speed = np.linalg.norm(velocity, axis=1)
+    theta = np.arcsin(np.clip(-velocity[:, 2] / np.where(speed > 0, speed, 1.0), -1.0, 1.0))
+    cp, sp, ct, st = np.cos(psi), np.sin(psi), np.cos(theta), np.sin(theta)
+    R = np.zeros((len(psi), 3, 3))
+    R[:, 0, 0], R[:, 0, 1], R[:, 0, 2] = cp * ct, -sp, cp * st
+    R[:, 1, 0], R[:, 1, 1], R[:, 1, 2] = sp * ct, cp, sp * st
+    R[:, 2, 0], R[:, 2, 2] = -st, ct
+    return R

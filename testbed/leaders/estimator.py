@@ -13,16 +13,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from testbed.so_m import velocity_frames
+
 Array = NDArray[np.float64]
-
-
-def velocity_frame(velocity: Array) -> Array:
-    """R (3, 3) with R e1 along ``velocity`` (NED) and zero roll: yaw psi, then pitch theta."""
-    psi = np.arctan2(velocity[1], velocity[0])
-    speed = float(np.linalg.norm(velocity))
-    theta = np.arcsin(np.clip(-velocity[2] / speed, -1.0, 1.0)) if speed > 0 else 0.0
-    cp, sp, ct, st = np.cos(psi), np.sin(psi), np.cos(theta), np.sin(theta)
-    return np.array([[cp * ct, -sp, cp * st], [sp * ct, cp, sp * st], [-st, 0.0, ct]])
 
 
 class LeaderEstimator:
@@ -40,7 +33,7 @@ class LeaderEstimator:
 
     def update(self, q_g: Array, q_g_dot: Array) -> tuple[Array, Array, Array, Array, Array, Array]:
         """Take a sample; return (q_g, q_g_dot, q_g_ddot, R_g, R_g_dot, R_g_ddot)."""
-        R = velocity_frame(q_g_dot)
+        R = velocity_frames(np.asarray(q_g_dot, dtype=float)[None])[0]
         if self._v is not None:
             acc = (q_g_dot - self._v) / self.T
             self.q_g_ddot = self.q_g_ddot + self.a * (acc - self.q_g_ddot)
