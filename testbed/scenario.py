@@ -493,7 +493,7 @@ def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None)
         if rate is None:
             continue
         ratio = rates.physics / rate
-        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+        if not math.isfinite(ratio) or ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
             fail(
                 ("rates_hz", name),
                 f"{rate:g} Hz does not divide the physics rate {rates.physics:g} Hz "

@@ -15,6 +15,7 @@ would read.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -59,6 +60,8 @@ class RunResult:
 def period_in_ticks(physics_hz: float, rate_hz: float) -> int:
     """The period of a block at rate_hz in physics ticks; ValueError if it does not divide."""
     ratio = physics_hz / rate_hz
+    if not math.isfinite(ratio):
+        raise ValueError(f"{rate_hz:g} Hz does not divide the physics rate {physics_hz:g} Hz")
     k = round(ratio)
     if k < 1 or abs(ratio - k) > 1e-9:
         raise ValueError(f"{rate_hz:g} Hz does not divide the physics rate {physics_hz:g} Hz")
