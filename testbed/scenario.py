@@ -22,6 +22,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationEr
 
 from testbed.data_files import data_folder
 from testbed.errors import ScenarioError
+from testbed.sim import period_in_ticks
 
 # ---------------------------------------------------------------------------------------------
 # Field types
@@ -224,7 +225,7 @@ class Scenario(_Model):
 
     def period_ticks(self, rate_hz: float) -> int:
         """Physics ticks per period of a block at ``rate_hz`` (checked to divide exactly)."""
-        return round(self.rates_hz.physics / rate_hz)
+        return period_in_ticks(self.rates_hz.physics, rate_hz)
 
     @property
     def dt_s(self) -> float:
@@ -492,8 +493,9 @@ def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None)
         rate = getattr(rates, name)
         if rate is None:
             continue
-        ratio = rates.physics / rate
-        if not math.isfinite(ratio) or ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9:
+        try:
+            period_in_ticks(rates.physics, rate)
+        except ValueError:
             fail(
                 ("rates_hz", name),
                 f"{rate:g} Hz does not divide the physics rate {rates.physics:g} Hz "
