@@ -116,7 +116,7 @@ def aircraft_simulation(built: Built, keep_series: bool = True) -> tuple[Simulat
         start_trimmed(a, trims[key], np.asarray(agent.initial.position_m), heading)
         fleet.append(a)
     control = sc.period_ticks(sc.rates_hz.control)
-    autopilot_hz = sc.rates_hz.autopilot or 60.0
+    autopilot_hz = sc.autopilot_hz
     n = len(fleet)
     recorder = Recorder(built.d, control, sc.n_ticks // control + 1, sc.rates_hz.physics,
                         keep_series)  # fmt: skip

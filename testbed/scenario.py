@@ -228,6 +228,11 @@ class Scenario(_Model):
         return period_in_ticks(self.rates_hz.physics, rate_hz)
 
     @property
+    def autopilot_hz(self) -> float:
+        """The FBWA rate of an aircraft run: ``rates_hz.autopilot``, 60 Hz when not given."""
+        return self.rates_hz.autopilot or 60.0
+
+    @property
     def dt_s(self) -> float:
         """The physics step (s)."""
         return 1.0 / self.rates_hz.physics
@@ -491,6 +496,8 @@ def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None)
         fail(("dimension",), f"plant jsbsim flies in 3 dimensions, got {m}")
     for name in ("control", "autopilot", "gps", "network"):
         rate = getattr(rates, name)
+        if name == "autopilot" and scenario.plant == "jsbsim":
+            rate = scenario.autopilot_hz  # the default rate is checked like a given one
         if rate is None:
             continue
         try:
