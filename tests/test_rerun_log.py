@@ -141,21 +141,21 @@ def _expected_tree(built) -> set[str]:
     }
     for a in ids:
         paths |= {f"/world/agents/{a}/{leaf}" for leaf in ("aircraft", "trail", "desired")}
-        paths |= {
-            f"/plots/{q}/{a}"
-            for q in (
-                "error_norm",
-                "error_body",
-                "speed",
-                "airspeed",
-                "roll",
-                "pitch",
-                "throttle",
-                "packet_age",
-                "wind",
-                "estimate_error",
-            )
-        }
+    paths |= {
+        f"/plots/{q}"
+        for q in (
+            "error_norm",
+            "error_body",
+            "speed",
+            "airspeed",
+            "roll",
+            "pitch",
+            "throttle",
+            "packet_age",
+            "wind",
+            "estimate_error",
+        )
+    }
     return paths
 
 
@@ -187,11 +187,9 @@ def test_entity_tree_and_one_row_per_control_step(logged, label):
     assert "paper_2019_rectangle" in static["/docs/scenario"]["TextDocument:text"][0]
     assert static["/docs/summary"]["TextDocument:media_type"] == ["text/markdown"]
     assert "rms_m" in static["/docs/summary"]["TextDocument:text"][0]
-    assert static["/plots/error_body/uav2"]["SeriesLines:names"] == [
-        "uav2 fwd",
-        "uav2 right",
-        "uav2 down",
-    ]
+    names = static["/plots/error_body"]["SeriesLines:names"]
+    assert names == [f"{a} {c}" for a in built.graph.ids for c in ("fwd", "right", "down")]
+    assert len(static["/plots/error_body"]["SeriesLines:colors"]) == len(names)
 
 
 @pytest.mark.parametrize("label", ["batched", "unbatched"])
@@ -203,15 +201,16 @@ def test_values_match_the_recorder(logged, label):
     def series(path: str, comp: str) -> list:
         return [v for _, v in temporal[path][comp]]
 
-    norm = np.array(series("/plots/error_norm/uav1", "Scalars:scalars"))
-    np.testing.assert_array_equal(norm[:, 0], rec.zeta_norm[:n, 0])  # float64, exact
-    body = np.array(series("/plots/error_body/uav2", "Scalars:scalars"))
-    np.testing.assert_array_equal(body, rec.zeta_g[:n, 1])
-    speed = np.array(series("/plots/speed/uav1", "Scalars:scalars"))
-    np.testing.assert_array_equal(speed, np.column_stack([rec.s_d[:n, 0], rec.s[:n, 0]]))
-    roll = np.array(series("/plots/roll/uav2", "Scalars:scalars"))
+    # one entity per quantity: the agents' series side by side, in agent order
+    norm = np.array(series("/plots/error_norm", "Scalars:scalars"))
+    np.testing.assert_array_equal(norm, rec.zeta_norm[:n])  # float64, exact
+    body = np.array(series("/plots/error_body", "Scalars:scalars"))
+    np.testing.assert_array_equal(body[:, 3:6], rec.zeta_g[:n, 1])
+    speed = np.array(series("/plots/speed", "Scalars:scalars"))
+    np.testing.assert_array_equal(speed[:, :2], np.column_stack([rec.s_d[:n, 0], rec.s[:n, 0]]))
+    roll = np.array(series("/plots/roll", "Scalars:scalars"))
     np.testing.assert_allclose(
-        roll,
+        roll[:, 2:4],
         np.degrees(
             np.column_stack([rec.extra["roll_cmd_rad"][:n, 1], rec.extra["roll_rad"][:n, 1]])
         ),

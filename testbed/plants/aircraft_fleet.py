@@ -10,12 +10,13 @@ frame).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from testbed.plants.jsbsim_aircraft import JSBSimAircraft
+from testbed.plants.jsbsim_aircraft import FT, JSBSimAircraft
 from testbed.sim import Bus
 
 Array = NDArray[np.float64]
@@ -35,44 +36,84 @@ class FleetState:
     beta_rad: Array
 
 
+# The properties read at every publish, in this order (JSBSimAircraft.READ keys).
+_PUBLISH_KEYS = (
+    "lat", "lon", "h", "vn", "ve", "vd", "phi", "theta", "psi", "p", "q", "r", "vt", "alpha",
+    "beta", "h_agl", "wow",
+)  # fmt: skip
+
+_THETA_LIMIT = math.radians(85)  # as JSBSimAircraft.status
+
+
 class AircraftFleet:
-    """Plant adapter for a list of :class:`JSBSimAircraft` sharing one physics step."""
+    """Plant adapter for a list of :class:`JSBSimAircraft` sharing one physics step.
+
+    Publishing reads the 17 state properties of every aircraft through one flat list of bound
+    getters and converts them with array operations (the same arithmetic, in the same order, as
+    :meth:`JSBSimAircraft.state`, so the states are bit-identical to it).
+    """
 
     def __init__(self, aircraft: list[JSBSimAircraft]) -> None:
         self.aircraft = aircraft
         self.failed: tuple[int, str] | None = None
+        self._getters = [a._read[k].get_double_value for a in aircraft for k in _PUBLISH_KEYS]
+        self._setters = [node.set_double_value for a in aircraft for node in a._cmd]
+        origins = [a.origin for a in aircraft]
+        radii = [o.radii() for o in origins]
+        self._lat0 = np.array([o.lat_deg for o in origins])
+        self._lon0 = np.array([o.lon_deg for o in origins])
+        self._alt0 = np.array([o.alt_m for o in origins])
+        self._m = np.array([r[0] for r in radii])
+        self._n = np.array([r[1] for r in radii])
+        self._cos_lat0 = np.array([math.cos(math.radians(o.lat_deg)) for o in origins])
+        self._checks = [
+            (a._read["h_agl"].get_double_value, a._read["wow"].get_double_value) for a in aircraft
+        ]
 
     def publish(self, t: float, bus: Bus) -> str | None:
-        states = [a.state() for a in self.aircraft]
+        raw = np.array([g() for g in self._getters]).reshape(len(self.aircraft), -1)
+        position = np.empty((len(raw), 3))
+        position[:, 0] = np.radians(raw[:, 0] - self._lat0) * self._m
+        position[:, 1] = np.radians(raw[:, 1] - self._lon0) * self._n * self._cos_lat0
+        position[:, 2] = self._alt0 - raw[:, 2]
         bus["aircraft"] = FleetState(
-            position_m=np.array([s.position_m for s in states]),
-            velocity_mps=np.array([s.velocity_mps for s in states]),
-            euler_rad=np.array([s.euler_rad for s in states]),
-            rates_rps=np.array([s.rates_rps for s in states]),
-            airspeed_mps=np.array([s.airspeed_mps for s in states]),
-            alpha_rad=np.array([s.alpha_rad for s in states]),
-            beta_rad=np.array([s.beta_rad for s in states]),
+            position_m=position,
+            velocity_mps=FT * raw[:, 3:6],
+            euler_rad=raw[:, 6:9],
+            rates_rps=raw[:, 9:12],
+            airspeed_mps=FT * raw[:, 12],
+            alpha_rad=raw[:, 13],
+            beta_rad=raw[:, 14],
         )
-        return self._check()
+        # JSBSimAircraft.status on the values just read; the per-aircraft check names the first
+        # failure only when something is wrong
+        vt, theta, p_rate, h_agl, wow = raw[:, 12], raw[:, 7], raw[:, 9], raw[:, 15], raw[:, 16]
+        finite = np.isfinite(raw[:, [0, 1, 2, 12, 6, 7, 9]]).all(axis=1)
+        flying = (
+            finite & (wow <= 0.5) & (h_agl > 0.0) & (FT * vt >= 3.0)
+            & (np.abs(theta) <= _THETA_LIMIT) & (np.abs(p_rate) <= 20.0)
+        )  # fmt: skip
+        return None if flying.all() else self._check()
 
     def advance(self, dt: float, steps: int, bus: Bus) -> tuple[int, str | None]:
         commands = bus.get("surface.commands")
         if commands is not None:
-            ail, elev, thr = commands
-            for k, a in enumerate(self.aircraft):
-                a.command(ail[k], elev[k], thr[k])
-        aircraft = self.aircraft
-        runs = [a.fdm.run for a in aircraft]
-        checks = [a.on_ground_or_nan for a in aircraft]
+            ail, elev, thr = (np.asarray(c, dtype=float).tolist() for c in commands)
+            for k, setter in enumerate(self._setters):  # per aircraft: aileron, elevator, thr
+                setter((ail, elev, thr)[k % 3][k // 3])
+        runs = [a.fdm.run for a in self.aircraft]
+        checks = self._checks
         for done in range(steps):
             for run in runs:
                 run()
             # every step: ground contact or a NaN state (two reads per aircraft); the full status
             # (attitude and airspeed limits too) at the next publish, at most one block period on
-            if any(check() for check in checks):
-                status = self._check()
-                if status is not None:
-                    return done + 1, status
+            for h_agl, wow in checks:
+                if not h_agl() > 0.0 or wow() > 0.5:
+                    status = self._check()
+                    if status is not None:
+                        return done + 1, status
+                    break
         return steps, None
 
     def _check(self) -> str | None:

@@ -40,22 +40,25 @@ Entity tree (``<id>`` = agent id of ``built.graph.ids``)::
                                      -> red stale/never; grey when the run has no ages)
     world/links/leader               LineStrips3D: q_i -> q_g per agent coloured by
                                      ``leader_age_s`` (only when recorded)
-    plots/error_norm/<id>            Scalars |zeta_i| (m)
-    plots/error_body/<id>            Scalars zeta_g,i = R_g^T zeta_i: forward, right, down (m)
-    plots/speed/<id>                 Scalars s_i, s_d,i (m/s)
-    plots/speed/<id>/limits          Scalars s_low,i, s_high,i (m/s; only the finite ones)
-    plots/airspeed/<id>              Scalars airspeed, airspeed demand (m/s)      [if recorded]
-    plots/roll/<id>                  Scalars roll command, roll (deg)             [if recorded]
-    plots/pitch/<id>                 Scalars pitch command, pitch (deg)           [if recorded]
-    plots/throttle/<id>              Scalars throttle command (0..1)              [if recorded]
-    plots/packet_age/<id>            Scalars age of the newest leader data and of the data from
+    plots/error_norm                 Scalars |zeta_i| (m), one series per agent
+    plots/error_body                 Scalars zeta_g,i = R_g^T zeta_i: forward, right, down (m)
+    plots/speed                      Scalars s_d,i, s_i (m/s)
+    plots/speed/limits               Scalars s_low,i, s_high,i (m/s; only the finite ones)
+    plots/airspeed                   Scalars airspeed demand, airspeed (m/s)      [if recorded]
+    plots/roll                       Scalars roll command, roll (deg)             [if recorded]
+    plots/pitch                      Scalars pitch command, pitch (deg)           [if recorded]
+    plots/throttle                   Scalars throttle command (0..1)              [if recorded]
+    plots/packet_age                 Scalars age of the newest leader data and of the data from
                                      each graph neighbour (s; never received -> NaN)
-    plots/wind/<id>                  Scalars wind north, east, down at agent i (m/s) [if rec.]
-    plots/estimate_error/<id>        Scalars |estimate - truth| of agent i (m)    [if recorded]
+    plots/wind                       Scalars wind north, east, down at agent i (m/s) [if rec.]
+    plots/estimate_error             Scalars |estimate - truth| of agent i (m)    [if recorded]
     docs/scenario                    TextDocument (markdown): the scenario, static
     docs/summary                     TextDocument (markdown): the run summary, static
 
-Every plot entity has a static ``SeriesLines`` (names, colours). Non-finite scalars are logged as
+Each plot entity holds the series of every agent, agent after agent (``uav1 fwd``, ``uav1
+right``, ..., ``uav2 fwd``, ...), so its cost is one call per batch however many agents fly; its
+static ``SeriesLines`` names them and gives each agent its colour (lighter shades for its first
+series). Non-finite scalars are logged as
 NaN (a gap in the plot). Series of ``rec.extra`` appear when the recorder has them.
 """
 
@@ -341,9 +344,9 @@ class RerunLogger:
         """Entity path of agent i's subtree in the 3D world."""
         return f"world/agents/{rr.escape_entity_path_part(self.ids[i])}"
 
-    def plot_path(self, quantity: str, i: int) -> str:
-        """Entity path of agent i's series of ``quantity`` (e.g. ``error_norm``)."""
-        return f"plots/{quantity}/{rr.escape_entity_path_part(self.ids[i])}"
+    def plot_path(self, quantity: str) -> str:
+        """Entity path of the series of ``quantity`` (e.g. ``error_norm``) of every agent."""
+        return f"plots/{quantity}"
 
     def color(self, i: int) -> tuple[int, int, int]:
         """The colour of agent i (sRGB)."""
@@ -355,12 +358,11 @@ class RerunLogger:
         mix = 0.55 * (of - 1 - k) / max(of - 1, 1)
         return [int(v) for v in np.rint(base + mix * (255.0 - base))]
 
-    def _style(self, path: str, i: int, names: list[str]) -> None:
-        """Static SeriesLines for a plot entity of agent i, once."""
+    def _style(self, path: str, names: list[str], colors: list[list[int]]) -> None:
+        """Static SeriesLines (one name and colour per series) for a plot entity, once."""
         if path in self._styled:
             return
         self._styled.add(path)
-        colors = [self._shade(i, k, len(names)) for k in range(len(names))]
         self.stream.log(
             path, rr.SeriesLines(names=names, colors=colors), static=True, strict=self.strict
         )
@@ -645,27 +647,27 @@ class RerunLogger:
                 ).partition(np.full(m, n)),
             )
 
-        # --- time series
+        # --- time series: one entity per quantity, the series of every agent side by side (one
+        # send_columns call per quantity and batch, however many agents fly)
         lo, hi = self.built.gains.s_low, self.built.gains.s_high
         deg = 180.0 / math.pi
+        plots: dict[str, tuple[list[str], list[list[int]], list[Array]]] = {}
+
+        def add(quantity: str, i: int, labels: list[str], values: Array) -> None:
+            names, colors, columns = plots.setdefault(quantity, ([], [], []))
+            names += [f"{self.ids[i]} {label}" for label in labels]
+            colors += [self._shade(i, k, len(labels)) for k in range(len(labels))]
+            columns.append(values.reshape(m, -1))
+
         for i in range(n):
-            name = self.ids[i]
-            path = self.plot_path("error_norm", i)
-            self._style(path, i, [f"{name} |ζ|"])
-            self._scalars(path, time, rec.zeta_norm[k0:k1, i, None])
-            path = self.plot_path("error_body", i)
-            self._style(path, i, [f"{name} fwd", f"{name} right", f"{name} down"])
-            self._scalars(path, time, rec.zeta_g[k0:k1, i])
-            path = self.plot_path("speed", i)
-            self._style(path, i, [f"{name} s_d", f"{name} s"])
-            self._scalars(path, time, np.column_stack([rec.s_d[k0:k1, i], rec.s[k0:k1, i]]))
-            limits = [(f"{name} s_low", lo[i]), (f"{name} s_high", hi[i])]
-            limits = [(label, v) for label, v in limits if math.isfinite(v)]
+            add("error_norm", i, ["|ζ|"], rec.zeta_norm[k0:k1, i])
+            add("error_body", i, ["fwd", "right", "down"], rec.zeta_g[k0:k1, i])
+            add("speed", i, ["s_d", "s"], np.column_stack([rec.s_d[k0:k1, i], rec.s[k0:k1, i]]))
+            limits = [(label, v) for label, v in (("s_low", lo[i]), ("s_high", hi[i]))
+                      if math.isfinite(v)]  # fmt: skip
             if limits:
-                path = f"{self.plot_path('speed', i)}/limits"
-                self._style(path, i, [label for label, _ in limits])
                 values = np.tile(np.array([v for _, v in limits], dtype=float), (m, 1))
-                self._scalars(path, time, values)
+                add("speed/limits", i, [label for label, _ in limits], values)
             for quantity, names, keys, scale in (
                 ("airspeed", ["demand", "airspeed"], ["airspeed_demand_mps", "airspeed_mps"], 1),
                 ("roll", ["cmd", "roll"], ["roll_cmd_rad", "roll_rad"], deg),
@@ -677,21 +679,20 @@ class RerunLogger:
                 present = [
                     (label, key) for label, key in zip(names, keys, strict=True) if key in ex
                 ]
-                if not present:
-                    continue
-                path = self.plot_path(quantity, i)
-                self._style(path, i, [f"{name} {label}" for label, _ in present])
-                values = np.column_stack([ex[key][k0:k1, i] for _, key in present]) * scale
-                self._scalars(path, time, values)
+                if present:
+                    values = np.column_stack([ex[key][k0:k1, i] for _, key in present]) * scale
+                    add(quantity, i, [label for label, _ in present], values)
             ages, labels = [], []
             if "leader_age_s" in ex:
                 ages.append(ex["leader_age_s"][k0:k1, i])
-                labels.append(f"{name} ← leader")
+                labels.append("← leader")
             if rec.edge_age is not None:
                 for e in np.flatnonzero(self.receiver == i):
                     ages.append(rec.edge_age[k0:k1, e])
-                    labels.append(f"{name} ← {self.ids[self.neighbour[e]]}")
+                    labels.append(f"← {self.ids[self.neighbour[e]]}")
             if ages:
-                path = self.plot_path("packet_age", i)
-                self._style(path, i, labels)
-                self._scalars(path, time, np.column_stack(ages))
+                add("packet_age", i, labels, np.column_stack(ages))
+        for quantity, (names, colors, columns) in plots.items():
+            path = self.plot_path(quantity)
+            self._style(path, names, colors)
+            self._scalars(path, time, np.concatenate(columns, axis=1))
