@@ -10,6 +10,8 @@ Bus keys as in :mod:`testbed.blocks`, plus ``aircraft`` (fleet state), ``rc.fram
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -26,6 +28,7 @@ class AircraftAgentsBlock:
 
     name = "agents"
     at_end = True
+    outputs = ("agents",)
 
     def __init__(self, period_ticks: int, n: int) -> None:
         """``n`` followers: the first n aircraft of the fleet (a flying leader comes after)."""
@@ -54,6 +57,7 @@ class MiddleLoopBlock:
 
     name = "middle_loop"
     at_end = False
+    outputs = ("middle_loop",)
 
     def __init__(self, loop: MiddleLoop, period_ticks: int, n: int) -> None:
         self.loop = loop
@@ -96,6 +100,7 @@ class AircraftLeaderBlock:
 
     name = "leader"
     at_end = True
+    outputs = ("leader",)
 
     def __init__(self, index: int, period_ticks: int, estimator, fdm=None) -> None:
         self.index = index
@@ -123,6 +128,7 @@ class LeaderGuidanceBlock:
 
     name = "leader_guidance"
     at_end = False
+    outputs = ("leader_guidance",)  # (roll, pitch targets (rad), throttle): checked finite
 
     def __init__(self, guidance, index: int, period_ticks: int, params) -> None:
         from testbed.autopilot.rc_override import RcOverrideEncoder
@@ -143,6 +149,10 @@ class LeaderGuidanceBlock:
             float(st.euler_rad[k, 1]),
         )  # fmt: skip
         p = self.params
+        bus["leader_guidance"] = targets = (float(roll), float(pitch), float(thr))
+        if not all(math.isfinite(x) for x in targets):
+            bus["rc.frames.leader"] = [None]  # nothing to encode; the loop ends the run
+            return None
         pwm = [round(float(x)) for x in (roll_pwm(roll, p), pitch_pwm(pitch, p),
                                           throttle_pwm(thr, p))]  # fmt: skip
         bus["rc.frames.leader"] = [self.encoder.encode(*pwm)]

@@ -58,6 +58,7 @@ class VirtualLeaderBlock:
 
     name = "leader"
     at_end = True
+    outputs = ("leader",)
 
     def __init__(self, leader: VirtualLeader, period_ticks: int) -> None:
         self.leader = leader
@@ -73,6 +74,7 @@ class IdealSensingBlock:
 
     name = "sensing"
     at_end = False
+    outputs = ("sensed.agents", "sensed.neighbours", "sensed.leader")
 
     def __init__(self, graph: Graph, period_ticks: int) -> None:
         self.graph = graph
@@ -91,6 +93,8 @@ class FormationControlBlock:
 
     name = "control"
     at_end = False
+    # what the plant and the middle loop use (zeta has NaN rows by design where alpha_i = 0)
+    outputs = ("command", "law.setpoints")
 
     def __init__(self, law: FormationLaw, period_ticks: int) -> None:
         self.law = law
@@ -102,6 +106,7 @@ class FormationControlBlock:
         )
         bus["law"] = out
         bus["command"] = (out.u, out.Omega)
+        bus["law.setpoints"] = (out.p_d, out.p_d_dot, out.s_d)
         if not (np.all(np.isfinite(out.u)) and np.all(np.isfinite(out.Omega))):
             return "diverged"
         return None

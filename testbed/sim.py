@@ -6,6 +6,13 @@ of ticks, checked when built), so a block at rate r fires exactly duration * r t
 t = 0, 1/r, ..., duration - 1/r; its outputs are held on the bus until it fires again. Blocks with
 ``at_end`` fire once more at t = duration (recorders sample the final state).
 
+Numerical faults: a block may name the bus keys it writes in ``outputs``; after every step the
+loop checks them (arrays, numbers, tuples, lists and dataclasses of them, recursively) and ends
+the run with status ``diverged`` on that very tick when any value is NaN or infinite, naming the
+block in :attr:`RunResult.stopped_by`. Blocks that fire after it in that tick do not run; blocks
+with ``at_end`` (the recorder) still take their final sample, so the data up to that moment are
+kept.
+
 Order within a tick where any block fires: plant.publish (the state at t), then the due blocks in
 the order given. Then the plant is advanced, with whatever the blocks left on the bus, over the
 whole stretch of ticks until the next tick where a block fires: physics still steps at the
@@ -15,10 +22,13 @@ would read.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
+
+import numpy as np
 
 Bus = dict[str, Any]
 
@@ -55,6 +65,40 @@ class RunResult:
     ticks: int
     sim_time_s: float
     fire_counts: dict[str, int] = field(default_factory=dict)
+    stopped_by: str | None = None  # the block (or "plant") whose status ended the run
+
+
+def all_finite(value: Any) -> bool:
+    """True when every number in ``value`` is finite: float arrays and numbers, and tuples,
+    lists, dicts and dataclasses of them, recursively (anything else, e.g. bytes, passes)."""
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind not in "fc" or bool(np.isfinite(value).all())
+    if isinstance(value, float):
+        return math.isfinite(value)
+    if isinstance(value, tuple | list):
+        return all(all_finite(v) for v in value)
+    if isinstance(value, dict):
+        return all(all_finite(v) for v in value.values())
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return all(all_finite(getattr(value, f.name)) for f in dataclasses.fields(value))
+    return True
+
+
+def nan_like(value: Any) -> Any:
+    """``value`` with every float replaced by NaN (same types and shapes): a numerical fault."""
+    if isinstance(value, np.ndarray):
+        return np.full(value.shape, np.nan) if value.dtype.kind in "fc" else value
+    if isinstance(value, float):
+        return math.nan
+    if isinstance(value, tuple | list):
+        return type(value)(nan_like(v) for v in value)
+    if isinstance(value, dict):
+        return {k: nan_like(v) for k, v in value.items()}
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return dataclasses.replace(
+            value, **{f.name: nan_like(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        )
+    return value
 
 
 def period_in_ticks(physics_hz: float, rate_hz: float) -> int:
@@ -87,17 +131,24 @@ class Simulation:
         counts = {b.name: 0 for b in self.blocks}
         bus, plant, blocks = self.bus, self.plant, self.blocks
         periods = [b.period_ticks for b in blocks]
+        outputs = [tuple(getattr(b, "outputs", ())) for b in blocks]
         status = "completed"
+        stopped_by: str | None = None
         tick = 0
         while tick < self.n_ticks:
             t = tick / self.physics_hz
             stop = plant.publish(t, bus)
-            if stop is None:
-                for b in blocks:
+            if stop is not None:
+                stopped_by = "plant"
+            else:
+                for b, keys in zip(blocks, outputs, strict=True):
                     if tick % b.period_ticks == 0:
                         counts[b.name] += 1
                         stop = b.step(tick, t, bus)
+                        if stop is None and keys and not all(all_finite(bus.get(k)) for k in keys):
+                            stop = "diverged"
                         if stop is not None:
+                            stopped_by = b.name
                             break
             if stop is not None:
                 status = stop
@@ -108,16 +159,16 @@ class Simulation:
                 progress(done)
             tick += done
             if stop is not None:
-                status = stop
+                status, stopped_by = stop, "plant"
                 break
         # Final sample at the end time (or at the tick where the run stopped).
         t = tick / self.physics_hz
         if status == "completed":
             stop = plant.publish(t, bus)
             if stop is not None:
-                status = stop
+                status, stopped_by = stop, "plant"
         for b in blocks:
             if b.at_end:
                 counts[b.name] += 1
                 b.step(tick, t, bus)
-        return RunResult(status=status, ticks=tick, sim_time_s=t, fire_counts=counts)
+        return RunResult(status, tick, t, counts, stopped_by)

@@ -21,6 +21,7 @@ class FBWABlock:
 
     name = "fbwa"
     at_end = False
+    outputs = ("surface.commands",)
 
     def __init__(
         self,

@@ -66,7 +66,7 @@ class MiddleLoopOutput:
     pitch_target: Array
     throttle: Array
     pwm: Array  # (n, 3): roll, pitch, throttle (us)
-    frames: list[bytes]
+    frames: list[bytes | None]  # None: the command was not finite, nothing was sent
     airspeed_demand: Array
 
 
@@ -147,5 +147,7 @@ class MiddleLoop:
              throttle_pwm(thr_cmd, self.fbwa)], axis=1,
         )  # fmt: skip
         pwm = np.rint(pwm)
-        frames = [e.encode(*pwm[k]) for k, e in enumerate(self.encoders)]
+        ok = np.isfinite(pwm).all(axis=1)  # a non-finite command has no frame (the FBWA keeps
+        frames = [e.encode(*pwm[k]) if ok[k] else None  # the last one; the loop's finite
+                  for k, e in enumerate(self.encoders)]  # check ends the run)  # fmt: skip
         return MiddleLoopOutput(roll_cmd, pitch_cmd, thr_cmd, pwm, frames, u2)
