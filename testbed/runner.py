@@ -49,7 +49,39 @@ class RunOutput:
 
 
 def make_simulation(built: Built, keep_series: bool = True) -> tuple[Simulation, Recorder]:
-    """Wire plant, leader, sensing, control and recorder for the scenario's plant."""
+    """Wire plant, leader, sensing, control and recorder for the scenario's plant, and the
+    scenario's faults (:func:`add_faults`)."""
+    sim, recorder = _make_simulation(built, keep_series)
+    add_faults(built, sim)
+    return sim, recorder
+
+
+def add_faults(built: Built, sim: Simulation) -> None:
+    """Put the fault block first in the loop and wrap the blocks of ``nan`` faults
+    (:mod:`testbed.faults`; gusts are part of the wind model)."""
+    from testbed.faults import FaultBlock, NanInjector, windows
+    from testbed.sensing_blocks import BroadcastBlock, GpsBlock
+
+    sc = built.scenario
+    if not sc.faults:
+        return
+    control = sc.period_ticks(sc.rates_hz.control)
+    for w in windows(sc.faults, sc.rates_hz.physics, control):
+        if w.spec.kind == "nan":
+            k = next(k for k, b in enumerate(sim.blocks) if b.name == w.spec.block)
+            sim.blocks[k] = NanInjector(sim.blocks[k], w.start_tick)
+    gps = next((b for b in sim.blocks if isinstance(b, GpsBlock)), None)
+    broadcast = next((b for b in sim.blocks if isinstance(b, BroadcastBlock)), None)
+    block = FaultBlock(
+        sc.faults, built.graph.ids, control, sc.rates_hz.physics,
+        receiver=gps.receiver if gps is not None else None,
+        network=broadcast.radio.network if broadcast is not None else None,
+        fleet=sim.plant if sc.plant == "jsbsim" else None,
+    )  # fmt: skip
+    sim.blocks.insert(0, block)
+
+
+def _make_simulation(built: Built, keep_series: bool) -> tuple[Simulation, Recorder]:
     sc = built.scenario
     if sc.plant == "jsbsim":
         return aircraft_simulation(built, keep_series)
@@ -269,6 +301,11 @@ def _wind_block(built: Built, fleet: list, n: int, period_ticks: int):
         peak = wind_ned(g.speed_mps, g.from_deg)
         peak[2] = g.down_mps
         gusts.append(Gust1Cos(g.start_s, g.duration_s, tuple(peak)))
+    for f in sc.faults:  # severe gusts injected as faults: the same 1-cosine over their window
+        if f.kind == "gust":
+            peak = wind_ned(f.speed_mps, f.from_deg)
+            peak[2] = f.down_mps
+            gusts.append(Gust1Cos(f.start_s, f.end_s - f.start_s, tuple(peak)))
     model = WindModel(wind_ned(w.speed_mps, w.from_deg), shear, gusts)
     turb = w.turbulence
     field, dryden = None, False
@@ -396,6 +433,7 @@ def run_built(
         summary = summarise(built, result, recorder, wall)
         add_environment_summary(summary, sim, recorder)
         _add_failure(summary, sim, built, result)
+        _add_faults(summary, sim, built, recorder)
     finally:
         if telemetry is not None:
             telemetry.finish(summary)
@@ -404,12 +442,40 @@ def run_built(
 
 def _add_failure(summary: dict[str, Any], sim: Simulation, built: Built, result: RunResult) -> None:
     """Name the aircraft whose FDM ended the run, when one did."""
+    if result.stopped_by not in (None, "plant"):  # a block's outputs were not finite
+        summary["failed"] = {"block": result.stopped_by, "status": result.status,
+                             "at_s": result.sim_time_s}  # fmt: skip
+        return
     failed = getattr(sim.plant, "failed", None)
     if failed is not None:  # which aircraft ended the run (the leader flies last in the fleet)
         index, status = failed
         ids = [a.id for a in built.scenario.agents]
         summary["failed"] = {"aircraft": ids[index] if index < len(ids) else "leader",
                              "status": status, "at_s": result.sim_time_s}  # fmt: skip
+
+
+def _add_faults(summary: dict[str, Any], sim: Simulation, built: Built, rec: Recorder) -> None:
+    """``faults``: each fault's window, peak error and recovery time (testbed.faults); a lost
+    agent's metrics are those of its flight up to the loss, with ``lost_at_s``."""
+    from testbed.faults import FaultBlock, fault_report
+
+    sc = built.scenario
+    if not sc.faults:
+        return
+    block = next((b for b in sim.blocks if isinstance(b, FaultBlock)), None)
+    summary["faults"] = fault_report(sc, rec, block)
+    if block is None:
+        return
+    t = rec.t[: rec.count]
+    for i, lost_s in sorted(block.lost_at_s.items()):
+        k = max(1, int(np.searchsorted(t, lost_s + 1e-9)))
+        row = summary["agents"][i]
+        row.update(agent_metrics(
+            t[:k], rec.zeta_norm[:k, i], rec.s[:k, i], float(built.gains.s_low[i]),
+            float(built.gains.s_high[i]), sc.metrics.convergence_threshold_m,
+            sc.metrics.steady_after_s,
+        ))  # fmt: skip
+        row["lost_at_s"] = lost_s
 
 
 def add_environment_summary(summary: dict[str, Any], sim: Simulation, rec: Recorder) -> None:

@@ -379,6 +379,97 @@ class Metrics(_Model):
 
     convergence_threshold_m: Pos = 10.0
     steady_after_s: NonNeg = 60.0
+    recovery_hold_s: Annotated[float, BeforeValidator(_number), Field(ge=0, le=1e5)] = 10.0
+    """After a fault, how long every agent must stay within the threshold to have recovered."""
+
+
+# Faults: each has a window [start_s, end_s) in simulated seconds; end_s left out means to the
+# end of the run. A window takes effect at the first control tick at or after start_s and ends at
+# the first control tick at or after end_s (the fault block runs at the control rate).
+
+FaultTime = Annotated[float, BeforeValidator(_number), Field(ge=0, le=1e6)]
+
+
+class _Fault(_Model):
+    start_s: FaultTime
+    end_s: FaultTime | None = None
+
+
+class GpsOutageFault(_Fault):
+    """The GNSS receivers of ``agents`` (ids; all followers when left out) give no fix."""
+
+    kind: Literal["gps_outage"]
+    agents: list[str] | None = None
+
+
+class LinkBlackoutFault(_Fault):
+    """No packet gets through on the links between two agents (both ways), or on every link of
+    the network (the leader's too) when ``between`` is left out."""
+
+    kind: Literal["link_blackout"]
+    between: Annotated[list[str], Field(min_length=2, max_length=2)] | None = None
+
+
+class LeaderLinkLossFault(_Fault):
+    """The leader's packets to ``agents`` (all followers when left out) are lost."""
+
+    kind: Literal["leader_link_loss"]
+    agents: list[str] | None = None
+
+
+class AgentSilentFault(_Fault):
+    """``agents`` stop broadcasting (they still fly and receive)."""
+
+    kind: Literal["agent_silent"]
+    agents: Annotated[list[str], Field(min_length=1)]
+
+
+class AgentLostFault(_Fault):
+    """``agents`` are lost for good at start_s: they leave the simulation (their aircraft is no
+    longer flown, their radios fall silent) and the others carry on without them."""
+
+    kind: Literal["agent_lost"]
+    agents: Annotated[list[str], Field(min_length=1)]
+
+
+class ElevonStuckFault(_Fault):
+    """One elevon of each of ``agents`` sticks where it is (JSBSim actuator fail_stuck)."""
+
+    kind: Literal["elevon_stuck"]
+    agents: Annotated[list[str], Field(min_length=1)]
+    side: Literal["left", "right"] = "left"
+
+
+class MotorFailureFault(_Fault):
+    """The motors of ``agents`` give no power (JSBSim throttle actuator fail_zero)."""
+
+    kind: Literal["motor_failure"]
+    agents: Annotated[list[str], Field(min_length=1)]
+
+
+class GustFault(_Fault):
+    """A severe 1-cosine gust over the window on the whole field: peak ``speed_mps`` horizontal,
+    blowing from ``from_deg``, plus ``down_mps`` vertical (positive down). Needs ``end_s``."""
+
+    kind: Literal["gust"]
+    speed_mps: Annotated[float, BeforeValidator(_number), Field(ge=0, le=100)] = 10.0
+    from_deg: Annotated[float, BeforeValidator(_number), Field(ge=-360, le=360)] = 0.0
+    down_mps: Annotated[float, BeforeValidator(_number), Field(ge=-100, le=100)] = 0.0
+
+
+class NanFault(_Fault):
+    """A numerical fault: from start_s the outputs of the block named ``block`` become NaN (the
+    run must end ``diverged`` on that tick)."""
+
+    kind: Literal["nan"]
+    block: Annotated[str, Field(min_length=1, max_length=100)]
+
+
+Fault = Annotated[
+    GpsOutageFault | LinkBlackoutFault | LeaderLinkLossFault | AgentSilentFault
+    | AgentLostFault | ElevonStuckFault | MotorFailureFault | GustFault | NanFault,
+    Field(discriminator="kind"),
+]  # fmt: skip
 
 
 class Scenario(_Model):
@@ -398,6 +489,7 @@ class Scenario(_Model):
     formation: Formation = Formation()
     environment: Environment = Environment()
     metrics: Metrics = Metrics()
+    faults: Annotated[list[Fault], Field(max_length=1000)] = []
 
     # Derived quantities -----------------------------------------------------------------------
 
@@ -807,3 +899,60 @@ def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None)
             f"chain with that burst length loses at most burst/(1 + burst) = "
             f"{net.burst / (1 + net.burst):.3g}",
         )
+
+    _check_faults(scenario, fail)
+
+
+# The blocks whose outputs a ``nan`` fault can corrupt, by plant (the names the runner gives them).
+NAN_BLOCKS = {
+    "unicycle": ("leader", "sensing", "control"),
+    "jsbsim": ("leader", "agents", "sensing", "control", "middle_loop", "fbwa"),
+}
+
+
+def _check_faults(scenario: Scenario, fail: Any) -> None:
+    """Fault windows inside the run, known agents, and the models each kind acts on."""
+    ids = [a.id for a in scenario.agents]
+    env = scenario.environment
+    jsbsim = scenario.plant == "jsbsim"
+    for k, f in enumerate(scenario.faults):
+        base = ("faults", k)
+        if f.start_s >= scenario.duration_s:
+            fail((*base, "start_s"), f"{f.start_s:g} s is not before the end of the run "
+                 f"({scenario.duration_s:g} s)")  # fmt: skip
+        if f.end_s is not None and not f.end_s > f.start_s:
+            fail((*base, "end_s"), f"{f.end_s:g} s must be after start_s ({f.start_s:g} s)")
+        names = list(getattr(f, "agents", None) or []) + list(getattr(f, "between", None) or [])
+        for name in names:
+            if name not in ids:
+                key = "between" if name in (getattr(f, "between", None) or []) else "agents"
+                fail((*base, key), f"unknown agent '{name}' (agents: {', '.join(ids)})")
+        if len(set(names)) != len(names):
+            key = "between" if getattr(f, "between", None) else "agents"
+            fail((*base, key), "names an agent twice")
+        if f.kind == "link_blackout" and f.between is not None:
+            a, b = f.between
+            edges = {frozenset(e) for e in scenario.formation.edges}
+            if frozenset((a, b)) not in edges:
+                fail((*base, "between"), f"{a} and {b} share no edge of formation.edges")
+        if f.kind == "agent_lost" and f.end_s is not None:
+            fail((*base, "end_s"), "an agent lost is lost for good: leave end_s out")
+        if f.kind == "gust" and f.end_s is None:
+            fail((*base, "end_s"), "a gust needs end_s (the 1-cosine spans the window)")
+        if f.kind in ("elevon_stuck", "motor_failure", "agent_lost", "gust") and not jsbsim:
+            fail((*base, "kind"), f"{f.kind} needs plant jsbsim")
+        if f.kind == "gust" and env.wind is None:
+            fail((*base, "kind"), "a gust acts on the wind: add an environment.wind section")
+        if f.kind == "gps_outage" and env.gps is None:
+            fail((*base, "kind"), "gps_outage needs an environment.gps section")
+        radio = ("link_blackout", "leader_link_loss", "agent_silent", "agent_lost")
+        if f.kind in radio and env.ideal_sensing:
+            fail((*base, "kind"), f"{f.kind} acts on the radio links, which ideal sensing does "
+                 "not have: add an environment.network section")  # fmt: skip
+        if f.kind == "nan":
+            known = NAN_BLOCKS[scenario.plant]
+            if scenario.plant == "jsbsim" and scenario.leader.kind == "aircraft":
+                known = (*known, "leader_guidance")
+            if f.block not in known:
+                fail((*base, "block"), f"unknown block '{f.block}' (blocks with outputs: "
+                     f"{', '.join(known)})")  # fmt: skip

@@ -110,6 +110,10 @@ class StateSource:
         self.gps = gps
         self.ins = ins
         self.estimator = StateEstimator()
+        n_nodes = receiver.n_agents if receiver is not None else 0
+        self._err_t = np.full(n_nodes, np.nan)  # per node: the fix time of the cached error,
+        self._err_pos = np.zeros((n_nodes, 3))  # the fix's position error (m)
+        self._err_vel = np.zeros((n_nodes, 3))  # and velocity error (m/s), E
         self._tick = -1
         self._value: tuple[Array, Array, Array, Array, Array] | None = None
 
@@ -122,7 +126,7 @@ class StateSource:
             else:
                 fix = self.receiver.latest(tick)
                 if self.ins and self.gps is not None:
-                    est_pos, est_vel = self._ins(fix, pos, vel)
+                    est_pos, est_vel = self._ins(t, fix, pos, vel)
                 else:
                     est_pos, est_vel = self.estimator.estimate(t, fix)
                 if not fix.valid.all():  # before a node's first fix (the first latency after
@@ -133,14 +137,22 @@ class StateSource:
             self._tick = tick
         return self._value
 
-    def _ins(self, fix, pos: Array, vel: Array) -> tuple[Array, Array]:
-        """Truth now plus each node's newest fix error (fix minus the truth at the fix)."""
+    def _ins(self, t: float, fix, pos: Array, vel: Array) -> tuple[Array, Array]:
+        """Truth now plus each node's newest fix error (fix minus the truth at the fix), the
+        position error growing by the fix's velocity error times the fix's age: dead reckoning
+        from the last fix with ideal inertial sensors. In a GNSS outage the age grows and the
+        estimate drifts at the last fix's velocity error."""
         est_pos, est_vel = pos.copy(), vel.copy()
         physics = self.gps.physics_hz
         for k in np.flatnonzero(fix.valid):
-            at = self.gps.history[round(fix.t_fix_s[k] * physics)]
-            est_pos[k] = pos[k] + (fix.position[k] - at[0][k])
-            est_vel[k] = vel[k] + (fix.velocity[k] - at[1][k])
+            t_fix = fix.t_fix_s[k]
+            if t_fix != self._err_t[k]:  # a new fix: its error against the truth at its epoch
+                at = self.gps.history[round(t_fix * physics)]
+                self._err_t[k] = t_fix
+                self._err_pos[k] = fix.position[k] - at[0][k]
+                self._err_vel[k] = fix.velocity[k] - at[1][k]
+            est_pos[k] = pos[k] + (self._err_pos[k] + self._err_vel[k] * (t - t_fix))
+            est_vel[k] = vel[k] + self._err_vel[k]
         return est_pos, est_vel
 
 
@@ -226,6 +238,7 @@ class EnvironmentSensingBlock:
     """What each follower knows at the control rate, through its receiver and the network."""
 
     name = "sensing"
+    outputs = ("sensed.agents", "sensed.neighbours", "sensed.leader", "estimate.airspeed")
     at_end = False
 
     def __init__(

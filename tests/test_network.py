@@ -591,3 +591,36 @@ def test_end_to_end_codec_network_table() -> None:
     assert sum(s.duplicated for s in stats) > 0 and table.counters.duplicate > 0
     assert table.counters.stale > 0  # reordering happened and was dropped
     assert codec.counters.bad == 0
+
+
+def test_blackout_loses_every_packet_and_leaves_the_draws_alone():
+    """A link in a blackout loses what is sent on it, counted apart; the other link and the
+    packets after the blackout are exactly those of the run without it."""
+    params = LinkParams(latency_ms=30.0, jitter_ms=10.0, loss=0.2, burst=2.0)
+
+    def run(blackout: bool) -> tuple[list, Network]:
+        net = Network(3, [(0, 1), (0, 2)], params, 120.0, generators(5, "network", 2))
+        got = []
+        for tick in range(0, 1200, 12):
+            if blackout:
+                net.set_down(np.array([300 <= tick < 600, False]) if tick < 600 else None)
+            net.send(tick, 0, tick.to_bytes(4, "little"))
+            got += [(tick, *d) for d in net.deliver(tick)]
+        return got, net
+
+    plain, net0 = run(False)
+    faulty, net1 = run(True)
+    stats0, stats1 = net0.stats(), net1.stats()
+    sent_in_window = len(range(300, 600, 12))
+    assert stats1[0].lost_blackout == sent_in_window and stats0[0].lost_blackout == 0
+    assert stats1[0].sent == stats0[0].sent
+    # nothing sent in the window reaches node 1; everything else arrives as without the fault
+    in_window = {t.to_bytes(4, "little") for t in range(300, 600, 12)}
+    assert not [d for d in faulty if d[1] == 1 and d[3] in in_window]
+    assert [d for d in faulty if d[1] == 2] == [d for d in plain if d[1] == 2]
+    late = [d for d in plain if d[1] == 1 and int.from_bytes(d[3], "little") >= 600]
+    assert late and late == [
+        d for d in faulty if d[1] == 1 and int.from_bytes(d[3], "little") >= 600
+    ]
+    with pytest.raises(ValueError, match="link_mask"):
+        net1.set_down(np.array([True]))

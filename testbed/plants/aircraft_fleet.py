@@ -66,6 +66,8 @@ class AircraftFleet:
         self._m = np.array([r[0] for r in radii])
         self._n = np.array([r[1] for r in radii])
         self._cos_lat0 = np.array([math.cos(math.radians(o.lat_deg)) for o in origins])
+        self.frozen = np.zeros(len(aircraft), dtype=bool)  # lost aircraft: no longer flown
+        self._runs = [a.fdm.run for a in aircraft]
         self._checks = [
             (a._read["h_agl"].get_double_value, a._read["wow"].get_double_value) for a in aircraft
         ]
@@ -93,7 +95,7 @@ class AircraftFleet:
             finite & (wow <= 0.5) & (h_agl > 0.0) & (FT * vt >= 3.0)
             & (np.abs(theta) <= _THETA_LIMIT) & (np.abs(p_rate) <= 20.0)
         )  # fmt: skip
-        return None if flying.all() else self._check()
+        return None if (flying | self.frozen).all() else self._check()
 
     def advance(self, dt: float, steps: int, bus: Bus) -> tuple[int, str | None]:
         commands = bus.get("surface.commands")
@@ -101,8 +103,7 @@ class AircraftFleet:
             ail, elev, thr = (np.asarray(c, dtype=float).tolist() for c in commands)
             for k, setter in enumerate(self._setters):  # per aircraft: aileron, elevator, thr
                 setter((ail, elev, thr)[k % 3][k // 3])
-        runs = [a.fdm.run for a in self.aircraft]
-        checks = self._checks
+        runs, checks = self._runs, self._checks
         for done in range(steps):
             for run in runs:
                 run()
@@ -116,8 +117,22 @@ class AircraftFleet:
                     break
         return steps, None
 
+    def freeze(self, k: int) -> None:
+        """Take aircraft k out of the simulation for good (a lost agent): it is no longer
+        stepped or checked, and publishes the state it was lost in."""
+        self.frozen[k] = True
+        live = np.flatnonzero(~self.frozen)
+        self._runs = [self.aircraft[i].fdm.run for i in live]
+        self._checks = [
+            (self.aircraft[i]._read["h_agl"].get_double_value,
+             self.aircraft[i]._read["wow"].get_double_value)
+            for i in live
+        ]  # fmt: skip
+
     def _check(self) -> str | None:
         for k, a in enumerate(self.aircraft):
+            if self.frozen[k]:
+                continue
             status = a.status()
             if status is not None:
                 self.failed = (k, status)

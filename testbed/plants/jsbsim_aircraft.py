@@ -176,6 +176,21 @@ class Origin:
         return lat, lon, self.alt_m - ned_m[2]
 
 
+def _malfunction_properties(catalog: dict[str, str]) -> dict[str, str]:
+    """Failure name -> JSBSim malfunction property of the aircraft's actuators: an elevon
+    actuator (its name has 'elevon' and 'left' or 'right') stuck, the throttle one failed to 0."""
+    found: dict[str, str] = {}
+    for prop in catalog:
+        path = prop.lower()
+        if "elevon" in path and path.endswith("/malfunction/fail_stuck"):
+            for side in ("left", "right"):
+                if side in path:
+                    found.setdefault(f"elevon_{side}_stuck", prop)
+        if "throttle" in path and path.endswith("/malfunction/fail_zero"):
+            found.setdefault("motor", prop)
+    return found
+
+
 def _body_to_ned(phi: float, theta: float, psi: float) -> Array:
     """Rotation from the body frame to NED for Euler angles roll, pitch, yaw (rad; ZYX)."""
     cf, sf = math.cos(phi), math.sin(phi)
@@ -242,7 +257,8 @@ class JSBSimAircraft:
     ) -> None:
         """Load ``name`` from ``search_dirs`` or the shipped folder; ``seed`` seeds JSBSim's
         random generators (turbulence) for this aircraft alone."""
-        root = find_aircraft(name, tuple(search_dirs))
+        root = find_aircraft(name, tuple(search_dirs)).resolve()  # JSBSim resolves relative
+        # paths against its own root directory, not the working directory
         self.name = name
         self.dt = dt
         self.origin = origin or Origin()
@@ -277,6 +293,7 @@ class JSBSimAircraft:
         seed = int(seed) % 2**31  # JSBSim keeps seeds in a C int: larger ones all become -2**31
         fdm[SEEDS[0]] = seed
         fdm[SEEDS[1]] = seed
+        self._malfunctions = _malfunction_properties(catalog)
         self.mass_kg = float(fdm["inertia/mass-slugs"]) * KG_PER_SLUG
         self._engine_started = False
 
@@ -291,6 +308,18 @@ class JSBSimAircraft:
     def run(self) -> bool:
         """One physics step of dt."""
         return self.fdm.run()
+
+    def set_failure(self, failure: str, on: bool) -> None:
+        """Switch a failure on or off through JSBSim's actuator malfunction properties:
+        ``elevon_left_stuck`` / ``elevon_right_stuck`` (the elevon actuator holds where it is,
+        fail_stuck) or ``motor`` (the throttle actuator fails to zero: no power)."""
+        prop = self._malfunctions.get(failure)
+        if prop is None:
+            raise AircraftError(
+                f"aircraft '{self.name}' has no actuator for the failure '{failure}' "
+                f"(has: {', '.join(sorted(self._malfunctions)) or 'none'})"
+            )
+        self.fdm[prop] = 1.0 if on else 0.0
 
     # -- reading back -----------------------------------------------------------------------
 

@@ -225,6 +225,7 @@ class LinkStats:
     in_flight: int
     delays_ticks: NDArray[np.int64]
     physics_hz: float
+    lost_blackout: int = 0  # the part of ``lost`` sent while the link was down (a fault)
 
     @property
     def delays_s(self) -> Array:
@@ -255,6 +256,7 @@ class _Link:
     lost: int = 0
     lost_range: int = 0
     duplicated: int = 0
+    lost_blackout: int = 0
     delays: list[int] = field(default_factory=list)
 
     def draws(self) -> list[float]:
@@ -332,6 +334,7 @@ class Network:
         self._links = [
             _Link(s, r, p, g) for (s, r), p, g in zip(pairs, per_link, rng_list, strict=True)
         ]
+        self._down = np.zeros(len(pairs), dtype=bool)  # links in a blackout (set_down)
         self._outgoing: list[list[int]] = [[] for _ in range(self.n_nodes)]
         for k, (s, _r) in enumerate(pairs):
             self._outgoing[s].append(k)
@@ -344,6 +347,27 @@ class Network:
     def links(self) -> list[tuple[int, int]]:
         """The directed links, (sender, receiver), in construction order."""
         return [(lk.sender, lk.receiver) for lk in self._links]
+
+    def set_down(self, link_mask: NDArray[np.bool_] | None) -> None:
+        """Put links in a blackout: (n_links,) bool in the order of :attr:`links`, True = every
+        packet sent on it is lost (None clears all). Packets already in flight still arrive. A
+        link in a blackout draws its random numbers (and steps its Gilbert-Elliott chain) as
+        usual, so the draws after the blackout are those of a run without it."""
+        if link_mask is None:
+            self._down = np.zeros(len(self._links), dtype=bool)
+            return
+        mask = np.asarray(link_mask)
+        if mask.shape != (len(self._links),) or mask.dtype != np.bool_:
+            raise ValueError(
+                f"link_mask must be a bool array of shape ({len(self._links)},), "
+                f"got {mask.dtype} {mask.shape}"
+            )
+        self._down = mask.copy()
+
+    @property
+    def down(self) -> NDArray[np.bool_]:
+        """(n_links,) bool: links currently in a blackout (a copy)."""
+        return self._down.copy()
 
     @property
     def pending(self) -> int:
@@ -396,7 +420,12 @@ class Network:
         p = link.params
         u = link.draws()
         link.sent += 1
-        if link.channel_lost(u[_U_LOSS]):
+        lost = link.channel_lost(u[_U_LOSS])
+        if self._down[k]:
+            link.lost += 1
+            link.lost_blackout += 1
+            return
+        if lost:
             link.lost += 1
             return
         if p.range_m is not None or p.pdr_range_m is not None:
@@ -461,6 +490,7 @@ class Network:
                 in_flight=in_flight[k],
                 delays_ticks=np.array(lk.delays, dtype=np.int64),
                 physics_hz=self.physics_hz,
+                lost_blackout=lk.lost_blackout,
             )
             for k, lk in enumerate(self._links)
         ]
