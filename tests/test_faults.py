@@ -196,3 +196,36 @@ def test_recovery_time_on_a_known_signal():
     assert recovery_time(t, z, 0.0, 10.0, 3.0) == 0.0
     z[-1, 0] = 30.0
     assert recovery_time(t, z, 30.0, 10.0, 100.0) is None  # never inside to the end
+
+
+def test_losing_agents_can_cut_the_graph(tmp_path, capsys):
+    """Four followers on a ring where only uav1 measures the leader: losing uav2 and uav3 (uav1's
+    two neighbours) leaves uav4 in a component with no informed agent. The summary says so;
+    uav1 keeps its slot; uav4 has nothing pulling it to its slot: it flies the leader's motion
+    open loop, so its error is not corrected and wanders (measured: RMS 6.9 m from 80 s on, peak
+    11.6 m, against uav1's 2.2 m and 4.4 m)."""
+    data = yaml.safe_load((shipped_scenarios() / "x8_four_follower_v.yaml").read_text())
+    data.update({
+        "name": "ring_cut", "duration_s": 160,
+        "environment": {"network": {"latency_ms": 20}},
+        "faults": [{"kind": "agent_lost", "agents": ["uav2", "uav3"], "start_s": 60}],
+    })  # fmt: skip
+    path = tmp_path / "ring_cut.yaml"
+    path.write_text(yaml.safe_dump(data))
+    code, summary, out = _run(tmp_path, path, capsys)
+    assert code == 0 and summary["status"] == "completed"
+    (report,) = summary["faults"]
+    components = sorted(report["components"], key=lambda c: c["agents"])
+    assert components == [
+        {"agents": ["uav1"], "informed": True},
+        {"agents": ["uav4"], "informed": False},
+    ]
+    table = pq.read_table(out / "timeseries.parquet").to_pydict()
+    t, agent = np.array(table["time_s"]), np.array(table["agent"])
+    err = np.array(table["zeta_norm_m"])
+    after = t >= 80.0
+    rms1 = float(np.sqrt(np.mean(err[after & (agent == "uav1")] ** 2)))
+    rms4 = float(np.sqrt(np.mean(err[after & (agent == "uav4")] ** 2)))
+    assert err[after & (agent == "uav1")].max() < 10.0, rms1  # uav1 still holds its slot
+    assert rms4 > 1.5 * rms1, (rms1, rms4)  # uav4's error is left uncorrected
+    assert summary["agents"][1]["lost_at_s"] == summary["agents"][2]["lost_at_s"] == 60.0
