@@ -134,6 +134,9 @@ def test_fault_that_downs_the_aircraft_ends_with_a_named_status(
     assert summary["faults"][0]["recovery_s"] is None
     table = pq.read_table(out / "timeseries.parquet").to_pydict()
     assert max(table["time_s"]) == pytest.approx(summary["sim_time_s"], abs=0.1)
+    # the plots of a run that ended badly, with its fault window shaded
+    assert main(["plot", str(out)]) == 0
+    assert (out / "plots" / "error_norms.png").stat().st_size > 10_000
 
 
 def _nan_cases() -> list[tuple[str, str]]:

@@ -320,6 +320,28 @@ def _offsets(run: RunData) -> Array | None:
 # Helpers
 
 
+FAULT_COLOUR = "#d62728"
+
+
+def _shade_faults(ax, run: RunData) -> None:
+    """The summary's fault windows as red bands (a fault that lasts: to the end), labelled with
+    their kind and, when the formation recovered, a dotted line at the recovery."""
+    for k, fault in enumerate(run.summary.get("faults") or []):
+        start = _finite_or_none(fault.get("start_s"))
+        if start is None:
+            continue
+        end = _finite_or_none(fault.get("end_s"))
+        end = run.t[-1] if end is None else end
+        who = ", ".join(fault.get("agents") or fault.get("between") or [])
+        label = f"fault: {fault.get('kind')}" + (f" ({who})" if who else "")
+        ax.axvspan(start, max(end, start + 1e-6), color=FAULT_COLOUR, alpha=0.15, lw=0,
+                   label=label)  # fmt: skip
+        recovery = _finite_or_none(fault.get("recovery_s"))
+        if recovery is not None and fault.get("end_s") is not None:
+            ax.axvline(end + recovery, color=FAULT_COLOUR, ls=":", lw=1.2,
+                       label=f"recovered +{recovery:.1f} s" if k < 4 else None)  # fmt: skip
+
+
 def _title(run: RunData, what: str) -> str:
     status = run.summary.get("status")
     tail = f" [{status}]" if status and status != "completed" else ""
@@ -572,9 +594,11 @@ def _error_norms(run: RunData) -> Figure:
     if run.steady_after_s is not None and run.t[0] < run.steady_after_s < run.t[-1]:
         ax.axvspan(run.t[0], run.steady_after_s, color="grey", alpha=0.12, lw=0,
                    label="before the steady-state window")  # fmt: skip
+    _shade_faults(ax, run)
     if len(positive) and positive.max() > LOG_RANGE * floor:  # log scale for a wide range
         ax.set_yscale("log")
         ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
     else:
         ax.set_ylim(bottom=0.0)
     ax.set_xlabel("time (s)")
