@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -257,7 +258,9 @@ class _Link:
     lost_range: int = 0
     duplicated: int = 0
     lost_blackout: int = 0
-    delays: list[int] = field(default_factory=list)
+    # one 4-byte entry per delivered packet (a Python list costs 36 bytes each: 1.3 MB per
+    # hour of the paper scenario, found by the soak script)
+    delays: array = field(default_factory=lambda: array("i"))
 
     def draws(self) -> list[float]:
         if self.next_row >= len(self.uniforms):
@@ -488,7 +491,7 @@ class Network:
                 lost_range=lk.lost_range,
                 duplicated=lk.duplicated,
                 in_flight=in_flight[k],
-                delays_ticks=np.array(lk.delays, dtype=np.int64),
+                delays_ticks=np.frombuffer(lk.delays, dtype=np.int32).astype(np.int64),
                 physics_hz=self.physics_hz,
                 lost_blackout=lk.lost_blackout,
             )
