@@ -289,7 +289,7 @@ def fault_report(sc, rec, block: FaultBlock | None) -> list[dict[str, Any]]:
         recovery = None
         if live and t_from <= t[-1]:
             recovery = recovery_time(t, zeta[:, live], t_from, thr, hold)
-        row["recovery_s"] = recovery
+        row["recovery_s"] = None if recovery is None else round(recovery, 6)  # sample times
         until = t_from + (recovery if recovery is not None else math.inf)
         window = sel & (t <= until + 1e-9)
         row["peak_error_m"] = float(zeta[window][:, live].max()) if window.any() and live else None

@@ -324,22 +324,27 @@ FAULT_COLOUR = "#d62728"
 
 
 def _shade_faults(ax, run: RunData) -> None:
-    """The summary's fault windows as red bands (a fault that lasts: to the end), labelled with
-    their kind and, when the formation recovered, a dotted line at the recovery."""
-    for k, fault in enumerate(run.summary.get("faults") or []):
+    """The summary's fault windows as red bands (a fault that lasts: to the end), each named at
+    its top, and a dotted line where the formation recovered."""
+    banded = recovered = False
+    for fault in run.summary.get("faults") or []:
         start = _finite_or_none(fault.get("start_s"))
         if start is None:
             continue
         end = _finite_or_none(fault.get("end_s"))
         end = run.t[-1] if end is None else end
-        who = ", ".join(fault.get("agents") or fault.get("between") or [])
-        label = f"fault: {fault.get('kind')}" + (f" ({who})" if who else "")
         ax.axvspan(start, max(end, start + 1e-6), color=FAULT_COLOUR, alpha=0.15, lw=0,
-                   label=label)  # fmt: skip
+                   label=None if banded else "fault window")  # fmt: skip
+        banded = True
+        who = ", ".join(fault.get("agents") or fault.get("between") or [])
+        ax.text(start, 0.98, f" {fault.get('kind')}" + (f" ({who})" if who else ""),
+                transform=ax.get_xaxis_transform(), rotation=90, va="top", ha="right",
+                fontsize=7, color=FAULT_COLOUR)  # fmt: skip
         recovery = _finite_or_none(fault.get("recovery_s"))
-        if recovery is not None and fault.get("end_s") is not None:
+        if recovery is not None and fault.get("end_s") is not None and recovery > 0:
             ax.axvline(end + recovery, color=FAULT_COLOUR, ls=":", lw=1.2,
-                       label=f"recovered +{recovery:.1f} s" if k < 4 else None)  # fmt: skip
+                       label=None if recovered else "formation recovered")  # fmt: skip
+            recovered = True
 
 
 def _title(run: RunData, what: str) -> str:
@@ -598,13 +603,16 @@ def _error_norms(run: RunData) -> Figure:
     if len(positive) and positive.max() > LOG_RANGE * floor:  # log scale for a wide range
         ax.set_yscale("log")
         ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
-        ax.yaxis.set_minor_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(ticker.NullFormatter())
     else:
         ax.set_ylim(bottom=0.0)
     ax.set_xlabel("time (s)")
     ax.set_ylabel(r"$\|\zeta_i\|$ (m)")
     ax.set_xlim(run.t[0], run.t[-1])
-    ax.legend(loc="upper right", ncol=2)
+    if run.summary.get("faults"):  # the band labels sit at the top: the legend goes below
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.11), ncol=3, fontsize=8)
+    else:
+        ax.legend(loc="upper right", ncol=2)
     ax.set_title(_title(run, f"position error norms; RMS {_rms_text(run)}"))
     fig.tight_layout()
     return fig
