@@ -13,6 +13,10 @@ For each size n (followers; an X8 leader flies too, so n + 1 aircraft):
 Reported as aircraft-seconds simulated per wall second, with the ratios full/raw (the share of
 the loop that is JSBSim: 1 means our code costs nothing, 0.5 that it costs as much as the FDM)
 and recorded/full. Set-up (loading, trimming) is not timed.
+
+On a shared machine the load changes between measurements, so each size is measured
+``repeats`` times with (a), (b) and (c) interleaved, and the figures are medians: the rates'
+medians, and the medians of each repeat's ratios (adjacent measurements share the load).
 """
 
 from __future__ import annotations
@@ -113,8 +117,11 @@ def loop_rate(n: int, duration_s: float, record: bool) -> float:
     return (n + 1) * result.sim_time_s / wall
 
 
-def run_bench(sizes=SIZES, duration_s: float | None = None, out=print) -> list[dict[str, Any]]:
-    """Measure every size; ``duration_s`` defaults to 20 s of flight shrinking with n."""
+def run_bench(
+    sizes=SIZES, duration_s: float | None = None, out=print, repeats: int = 3
+) -> list[dict[str, Any]]:
+    """Measure every size ``repeats`` times, interleaved; ``duration_s`` defaults to 20 s of
+    flight shrinking with n."""
     os.environ.setdefault("CI", "1")  # no Rerun analytics from a benchmark
     rows = []
     out(f"{'n':>4} {'aircraft':>8} {'raw ac-s/s':>11} {'full ac-s/s':>12} {'recorded':>10}"
@@ -122,23 +129,27 @@ def run_bench(sizes=SIZES, duration_s: float | None = None, out=print) -> list[d
     for n in sizes:
         d = duration_s or max(4.0, 40.0 / math.sqrt(n + 1))
         d = round(d * 10) / 10  # whole control periods
-        raw = raw_rate(n + 1, d)
-        full = loop_rate(n, d, record=False)
-        recorded = loop_rate(n, d, record=True)
+        samples = []
+        for _ in range(repeats):
+            samples.append((raw_rate(n + 1, d), loop_rate(n, d, record=False),
+                            loop_rate(n, d, record=True)))  # fmt: skip
+        raw, full, recorded = (float(np.median([s[k] for s in samples])) for k in range(3))
         row = {
             "n": n,
             "aircraft": n + 1,
             "duration_s": d,
+            "repeats": repeats,
             "raw_aircraft_s_per_s": raw,
             "full_aircraft_s_per_s": full,
             "recorded_aircraft_s_per_s": recorded,
-            "full_over_raw": full / raw,
-            "recorded_over_full": recorded / full,
+            "full_over_raw": float(np.median([f / r for r, f, _ in samples])),
+            "recorded_over_full": float(np.median([c / f for _, f, c in samples])),
             "full_us_per_aircraft_tick": 1e6 / (full * 120),
+            "samples": [{"raw": r, "full": f, "recorded": c} for r, f, c in samples],
         }
         rows.append(row)
         out(f"{n:>4} {n + 1:>8} {raw:>11.0f} {full:>12.1f} {recorded:>10.1f}"
-            f" {full / raw:>9.3f} {recorded / full:>9.3f}"
+            f" {row['full_over_raw']:>9.3f} {row['recorded_over_full']:>9.3f}"
             f" {row['full_us_per_aircraft_tick']:>11.1f}")  # fmt: skip
     return rows
 

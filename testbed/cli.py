@@ -105,6 +105,8 @@ def _parser() -> argparse.ArgumentParser:
                        help="numbers of followers (an X8 leader flies too)")  # fmt: skip
     bench.add_argument("--duration", type=float, help="simulated seconds per measurement")
     bench.add_argument("--json", type=Path, help="write the figures to this JSON file")
+    bench.add_argument("--repeats", type=int, default=3,
+                       help="interleaved measurements per size; medians are reported")  # fmt: skip
 
     plot = sub.add_parser("plot", help="write paper-style PNG figures of a run directory")
     plot.add_argument("run_dir", type=Path, help="a run directory (with timeseries.parquet)")
@@ -294,7 +296,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.duration is not None and not args.duration >= 1.0:
         print("error: --duration: at least 1 s", file=sys.stderr)
         return EXIT_BAD_INPUT
-    rows = run_bench(args.sizes, args.duration)
+    if not 1 <= args.repeats <= 100:
+        print("error: --repeats: 1..100", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    rows = run_bench(args.sizes, args.duration, repeats=args.repeats)
     if args.json is not None:
         write_json(rows, args.json)
     return EXIT_OK
