@@ -265,3 +265,16 @@ def test_a_model_missing_an_interface_property_is_rejected(tmp_path):
     (tmp_path / "x8_renamed" / "x8_renamed.xml").write_text(text)
     with pytest.raises(AircraftError, match="lacks properties: fcs/aileron-pos-rad"):
         JSBSimAircraft("x8_renamed", search_dirs=(tmp_path,))
+
+
+def test_aircraft_in_a_folder_given_relative_to_the_working_directory(tmp_path, monkeypatch):
+    """JSBSim resolves a relative aircraft path against its own package folder, not the working
+    directory; the adapter hands it an absolute one (this once failed to load)."""
+    import shutil
+
+    from testbed.plants.jsbsim_aircraft import aircraft_root
+
+    shutil.copytree(aircraft_root() / "skywalker_x8", tmp_path / "mine" / "skywalker_x8")
+    monkeypatch.chdir(tmp_path)
+    a = JSBSimAircraft("skywalker_x8", search_dirs=(Path("mine"),))
+    assert a.mass_kg == pytest.approx(3.364, rel=1e-6)
