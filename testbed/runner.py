@@ -482,7 +482,8 @@ def add_environment_summary(summary: dict[str, Any], sim: Simulation, rec: Recor
     """Packet counts, delays and ages, and estimate errors, when the run has an environment."""
     from testbed.sensing_blocks import EnvironmentSensingBlock
 
-    sensing = next((b for b in sim.blocks if isinstance(b, EnvironmentSensingBlock)), None)
+    blocks = [getattr(b, "block", b) for b in sim.blocks]  # NanInjector wraps a block
+    sensing = next((b for b in blocks if isinstance(b, EnvironmentSensingBlock)), None)
     if sensing is None:
         return
     k = rec.count

@@ -165,6 +165,8 @@ def test_nan_from_any_block_ends_the_run_on_that_tick(tmp_path, capsys, plant, b
     assert t.max() == 3.0 and 0.0 in t  # the data up to that moment are kept
     before = np.array(table["zeta_norm_m"])[t < 3.0]
     assert np.isfinite(before).all()
+    if plant == "jsbsim":  # the packet statistics survive the wrapped (faulty) block
+        assert summary["agents"][0]["packets_sent"] > 0
 
 
 def test_finite_check_and_nan_like_cover_nested_values():
