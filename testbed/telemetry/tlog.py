@@ -79,6 +79,7 @@ from numpy.typing import NDArray
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink2
 
+from testbed.environment.network.codec import GeodeticE7
 from testbed.sim import Bus
 
 if TYPE_CHECKING:
@@ -181,13 +182,7 @@ class TlogWriter:
         self.records = 0
         self.path = None if path is None else Path(path)
         self._mav = mavlink2.MAVLink(None, srcSystem=self.system_id, srcComponent=component_id)
-        m, n = origin.radii()
-        # degE7 per metre north / east: the flat-earth map of Origin.to_geodetic (as the codec)
-        self._e7_per_m_north = 1e7 * math.degrees(1.0 / m)
-        self._e7_per_m_east = 1e7 * math.degrees(1.0 / (n * math.cos(math.radians(origin.lat_deg))))
-        self._lat0_e7 = origin.lat_deg * 1e7
-        self._lon0_e7 = origin.lon_deg * 1e7
-        self._alt0_mm = round(origin.alt_m * 1000.0)
+        self._geo = GeodeticE7(origin)  # the broadcast codec's geodetic map
         self._file = None
         if self.path is not None:
             self._file = open(self.path, "wb", buffering=buffer_bytes)
@@ -238,12 +233,7 @@ class TlogWriter:
         vn, ve, vd = (float(x) for x in velocity_ned_mps)
         yaw = float(yaw_rad)
         _finite(north, east, down, vn, ve, vd, yaw)
-        rel_mm = round(-down * 1000.0)
-        lat_e7 = round(self._lat0_e7 + north * self._e7_per_m_north)
-        lon_e7 = round(self._lon0_e7 + east * self._e7_per_m_east)
-        alt_mm = self._alt0_mm + rel_mm
-        if abs(lat_e7) > 900_000_000 or abs(lon_e7) > 1_800_000_000 or abs(alt_mm) >= 2**31:
-            raise ValueError(f"position {(north, east, down)} m is outside the geodetic range")
+        lat_e7, lon_e7, alt_mm, rel_mm = self._geo.encode(north, east, down)
         hdg = round(math.degrees(yaw) * 100.0) % 36000
         return self._emit(
             t,

@@ -86,6 +86,38 @@ def ned_from_geodetic(
     return np.array([north, east, origin.alt_m - alt_m])
 
 
+class GeodeticE7:
+    """The integer geodetic fields of GLOBAL_POSITION_INT about an origin: lat, lon (degE7),
+    alt (MSL, mm) and relative_alt (mm) of a NED position in E, with the flat-earth radii of
+    ``Origin.to_geodetic``. Shared by the state broadcast and the tlog writer."""
+
+    def __init__(self, origin: Origin | _GeodeticOrigin) -> None:
+        m, n = origin.radii()
+        self.e7_per_m_north = 1e7 * math.degrees(1.0 / m)
+        self.e7_per_m_east = 1e7 * math.degrees(1.0 / (n * math.cos(math.radians(origin.lat_deg))))
+        self.lat0_e7 = origin.lat_deg * 1e7
+        self.lon0_e7 = origin.lon_deg * 1e7
+        self.alt0_mm = round(origin.alt_m * 1000.0)
+
+    def encode(self, north: float, east: float, down: float) -> tuple[int, int, int, int]:
+        """(lat_e7, lon_e7, alt_mm, relative_alt_mm) of a position (m) in E; ValueError beyond
+        +-90 deg latitude, +-180 deg longitude or the int32 mm altitude."""
+        rel_mm = round(-down * 1000.0)
+        lat_e7 = round(self.lat0_e7 + north * self.e7_per_m_north)
+        lon_e7 = round(self.lon0_e7 + east * self.e7_per_m_east)
+        alt_mm = self.alt0_mm + rel_mm
+        if abs(lat_e7) > 900_000_000 or abs(lon_e7) > 1_800_000_000 or abs(alt_mm) >= 2**31:
+            raise ValueError(f"position {[north, east, down]} m is outside the geodetic range")
+        return lat_e7, lon_e7, alt_mm, rel_mm
+
+    def north_east(self, lat_e7: int, lon_e7: int) -> tuple[float, float]:
+        """The inverse for the horizontal position (m north, m east)."""
+        return (
+            (lat_e7 - self.lat0_e7) / self.e7_per_m_north,
+            (lon_e7 - self.lon0_e7) / self.e7_per_m_east,
+        )
+
+
 def _vec3(name: str, value: Iterable[float] | Array) -> Array:
     arr = np.array(value, dtype=np.float64)
     if arr.shape != (3,):
@@ -196,13 +228,7 @@ class StateCodec:
         self.saturated = 0
         self._senders: dict[int, mavlink2.MAVLink] = {}
         self._parser = _new_parser()
-        m, n = origin.radii()
-        # degE7 per metre north / east (the flat-earth map of Origin.to_geodetic)
-        self._e7_per_m_north = 1e7 * math.degrees(1.0 / m)
-        self._e7_per_m_east = 1e7 * math.degrees(1.0 / (n * math.cos(math.radians(origin.lat_deg))))
-        self._lat0_e7 = origin.lat_deg * 1e7
-        self._lon0_e7 = origin.lon_deg * 1e7
-        self._alt0_mm = round(origin.alt_m * 1000.0)
+        self._geo = GeodeticE7(origin)
 
     def _mav(self, sender: int) -> mavlink2.MAVLink:
         mav = self._senders.get(sender)
@@ -248,13 +274,8 @@ class StateCodec:
         vn, ve, vd = velocity_ned_mps
         roll, pitch, yaw = euler_rad
         t_ms = round(t_send_s * 1000.0)
-        rel_mm = round(-down * 1000.0)
         hdg = round(math.degrees(yaw) * 100.0) % 36000
-        lat_e7 = round(self._lat0_e7 + north * self._e7_per_m_north)
-        lon_e7 = round(self._lon0_e7 + east * self._e7_per_m_east)
-        alt_mm = self._alt0_mm + rel_mm
-        if abs(lat_e7) > 900_000_000 or abs(lon_e7) > 1_800_000_000 or abs(alt_mm) >= 2**31:
-            raise ValueError(f"position {position_ned_m} m is outside the geodetic range")
+        lat_e7, lon_e7, alt_mm, rel_mm = self._geo.encode(north, east, down)
         gpi = mav.global_position_int_encode(
             t_ms,
             lat_e7,
@@ -331,8 +352,7 @@ class StateCodec:
         return samples
 
     def _sample(self, sender: int, gpi, att) -> StateSample | None:
-        north = (gpi.lat - self._lat0_e7) / self._e7_per_m_north
-        east = (gpi.lon - self._lon0_e7) / self._e7_per_m_east
+        north, east = self._geo.north_east(gpi.lat, gpi.lon)
         euler = [att.roll, att.pitch, att.yaw]
         if not all(map(math.isfinite, euler)):  # only a forged frame with a valid CRC gets here
             self.counters.bad += 1
