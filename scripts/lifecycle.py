@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rss import rss_mb  # scripts/rss.py (this folder is on sys.path when run as a script)
 
 from testbed.plants.jsbsim_aircraft import JSBSimAircraft, Origin, Trim, start_trimmed
 
@@ -48,15 +49,6 @@ FLY_STEPS = 60  # 0.5 s of flight between start and destroy/reset
 SAMPLE_EVERY = 50
 WARM_UP = 100  # growth is measured from this iteration to the last
 FLAT_KB_PER_ITER = 5.0
-
-
-def rss_mb() -> float:
-    """Resident set size of this process (MB = 2**20 bytes), from /proc/self/status."""
-    with open("/proc/self/status", encoding="ascii") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    raise RuntimeError("no VmRSS in /proc/self/status")
 
 
 def make_trim() -> Trim:

@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rss import rss_mb  # scripts/rss.py (this folder is on sys.path when run as a script)
 
 from testbed.build import load_and_build
 from testbed.runner import add_environment_summary, make_simulation, summarise
@@ -49,15 +50,6 @@ SAMPLE_S = 60.0
 SETTLED_S = 600.0  # growth is measured from here to the end
 BOUNDED_MB_PER_H = 10.0
 PRINT_EVERY_S = 600.0
-
-
-def rss_mb() -> float:
-    """Resident set size of this process (MB = 2**20 bytes), from /proc/self/status."""
-    with open("/proc/self/status", encoding="ascii") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    raise RuntimeError("no VmRSS in /proc/self/status")
 
 
 class Sampler:
