@@ -183,7 +183,8 @@ class FaultBlock:
 
 class NanInjector:
     """Wraps a block: from ``start_tick`` on, its outputs on the bus are replaced by NaN after it
-    fires (a numerical fault of that block). Same name, rate and outputs as the block."""
+    fires (a numerical fault of that block). Same name, rate and outputs as the block; code that
+    looks for a block by type looks through ``block``."""
 
     def __init__(self, block, start_tick: int) -> None:
         self.block = block
@@ -200,9 +201,6 @@ class NanInjector:
                 if key in bus:
                     bus[key] = nan_like(bus[key])
         return stop
-
-    def __getattr__(self, item: str) -> Any:  # the wrapped block's attributes (e.g. stats)
-        return getattr(self.block, item)
 
 
 def recovery_time(

@@ -67,10 +67,7 @@ class AircraftFleet:
         self._n = np.array([r[1] for r in radii])
         self._cos_lat0 = np.array([math.cos(math.radians(o.lat_deg)) for o in origins])
         self.frozen = np.zeros(len(aircraft), dtype=bool)  # lost aircraft: no longer flown
-        self._runs = [a.fdm.run for a in aircraft]
-        self._checks = [
-            (a._read["h_agl"].get_double_value, a._read["wow"].get_double_value) for a in aircraft
-        ]
+        self._step_live()
 
     def publish(self, t: float, bus: Bus) -> str | None:
         raw = np.array([g() for g in self._getters]).reshape(len(self.aircraft), -1)
@@ -121,13 +118,16 @@ class AircraftFleet:
         """Take aircraft k out of the simulation for good (a lost agent): it is no longer
         stepped or checked, and publishes the state it was lost in."""
         self.frozen[k] = True
-        live = np.flatnonzero(~self.frozen)
-        self._runs = [self.aircraft[i].fdm.run for i in live]
+        self._step_live()
+
+    def _step_live(self) -> None:
+        """The bound run() and per-step checks (height above ground, weight on wheels) of the
+        aircraft still flown."""
+        live = [a for a, frozen in zip(self.aircraft, self.frozen, strict=True) if not frozen]
+        self._runs = [a.fdm.run for a in live]
         self._checks = [
-            (self.aircraft[i]._read["h_agl"].get_double_value,
-             self.aircraft[i]._read["wow"].get_double_value)
-            for i in live
-        ]  # fmt: skip
+            (a._read["h_agl"].get_double_value, a._read["wow"].get_double_value) for a in live
+        ]
 
     def _check(self) -> str | None:
         for k, a in enumerate(self.aircraft):
