@@ -107,9 +107,7 @@ class FormationControlBlock:
         bus["law"] = out
         bus["command"] = (out.u, out.Omega)
         bus["law.setpoints"] = (out.p_d, out.p_d_dot, out.s_d)
-        if not (np.all(np.isfinite(out.u)) and np.all(np.isfinite(out.Omega))):
-            return "diverged"
-        return None
+        return None  # non-finite outputs: the loop's check of ``outputs`` ends the run
 
 
 class Recorder:
