@@ -222,7 +222,7 @@ def aircraft_simulation(built: Built, keep_series: bool = True) -> tuple[Simulat
     altitude; its JSBSim random seed is spawned from the scenario seed (one per aircraft).
     """
     from testbed.aircraft_blocks import AircraftAgentsBlock, MiddleLoopBlock
-    from testbed.autopilot.fbwa_block import FBWABlock
+    from testbed.autopilot.fbwa_block import FBWABlock, RcInputBlock
     from testbed.autopilot.middle_loop import MiddleLoop
     from testbed.build import aircraft_dirs
     from testbed.plants.aircraft_fleet import AircraftFleet
@@ -233,10 +233,11 @@ def aircraft_simulation(built: Built, keep_series: bool = True) -> tuple[Simulat
     origin = Origin(sc.origin.lat_deg, sc.origin.lon_deg, sc.origin.alt_m)
     seeds = int_seeds(sc.seed, "fdm.followers", len(sc.agents))
     dirs = aircraft_dirs(sc, built.source)
+    systems = fbwa_systems(sc)
     trims: dict[tuple[str, float, float], Trim] = {}
     fleet = []
     for k, agent in enumerate(sc.agents):
-        a = JSBSimAircraft(agent.aircraft, dt, seeds[k], origin, dirs)
+        a = JSBSimAircraft(agent.aircraft, dt, seeds[k], origin, dirs, systems)
         altitude = origin.alt_m - agent.initial.position_m[2]
         key = (agent.aircraft, agent.initial.speed_mps, altitude)
         if key not in trims:
@@ -252,7 +253,8 @@ def aircraft_simulation(built: Built, keep_series: bool = True) -> tuple[Simulat
     leader_blocks: list = [VirtualLeaderBlock(built.leader, control)]
     frame_keys: tuple[str, ...] = ("rc.frames",)
     if sc.leader.kind == "aircraft":
-        leader_blocks, frame_keys = _aircraft_leader(built, fleet, origin, dirs, control)
+        leader_blocks, frame_keys = _aircraft_leader(built, fleet, origin, dirs, control,
+                                                     systems)  # fmt: skip
     sensing: list = [IdealSensingBlock(built.graph, control)]
     if not sc.environment.ideal_sensing:
         virtual = built.leader if sc.leader.kind == "virtual" else None
@@ -268,7 +270,9 @@ def aircraft_simulation(built: Built, keep_series: bool = True) -> tuple[Simulat
         MiddleLoopBlock(MiddleLoop(n, 1.0 / sc.rates_hz.control), control, n),
         *leader_blocks[1:],
         recorder,
-        FBWABlock(len(fleet), sc.period_ticks(autopilot_hz), autopilot_hz, frame_keys=frame_keys),
+        FBWABlock(len(fleet), sc.period_ticks(autopilot_hz), autopilot_hz, frame_keys=frame_keys)
+        if not systems  # else the FBWA flies inside the FDMs; only the frames are decoded here
+        else RcInputBlock(len(fleet), control, frame_keys=frame_keys),
     ]
     return Simulation(sc.rates_hz.physics, sc.n_ticks, AircraftFleet(fleet), blocks), recorder
 
@@ -325,7 +329,19 @@ def _wind_block(built: Built, fleet: list, n: int, period_ticks: int):
     return WindBlock(fleet, n, model, field, dryden, period_ticks)
 
 
-def _aircraft_leader(built: Built, fleet: list, origin, dirs, control: int):
+def fbwa_systems(sc) -> tuple[str, ...]:
+    """The JSBSim systems every aircraft of scenario ``sc`` flies with: the FBWA of
+    :mod:`testbed.autopilot.fbwa_jsbsim` for ``autopilot.fbwa: jsbsim``, else none."""
+    from testbed.autopilot.fbwa import FBWAParams
+    from testbed.autopilot.fbwa_jsbsim import fbwa_system_xml
+
+    if sc.autopilot.fbwa != "jsbsim":
+        return ()
+    return (fbwa_system_xml(FBWAParams(), sc.rates_hz.physics, sc.autopilot_hz),)
+
+
+def _aircraft_leader(built: Built, fleet: list, origin, dirs, control: int,
+                     systems: tuple[str, ...] = ()):  # fmt: skip
     """Append the leader X8 to ``fleet`` (last), started trimmed at the start of its path, and
     return its blocks (signals for the followers first, guidance after) and the frame keys."""
     from testbed.aircraft_blocks import AircraftLeaderBlock, LeaderGuidanceBlock
@@ -345,7 +361,7 @@ def _aircraft_leader(built: Built, fleet: list, origin, dirs, control: int):
     spec = sc.leader
     path = spec.path
     a = JSBSimAircraft(spec.aircraft, sc.dt_s, int_seeds(sc.seed, "fdm.leader", 1)[0], origin,
-                       dirs)  # fmt: skip
+                       dirs, systems)  # fmt: skip
     trim = a.trim(path.speed_mps, origin.alt_m + path.altitude_m)
     start = built.leader.sample(0.0)
     heading = float(np.arctan2(start.q_g_dot[0, 1], start.q_g_dot[0, 0]))

@@ -374,6 +374,19 @@ class Environment(_Model):
         return self.gps is None and self.network is None and self.airspeed is None
 
 
+class Autopilot(_Model):
+    """The FBWA autopilot of an aircraft run (``plant: jsbsim``).
+
+    ``fbwa: jsbsim`` (default) flies :mod:`testbed.autopilot.fbwa` as a JSBSim system inside
+    each FDM's step (the same discrete controller, at ``rates_hz.autopilot``); ``fbwa: python``
+    runs the Python reference as a block of the loop. The two agree to round-off given the same
+    state; JSBSim's channel sees the attitude and body rates integrated in its own frame, the
+    Python block those published before it (1/120 s older), and its updates fall one physics
+    tick later."""
+
+    fbwa: Literal["jsbsim", "python"] = "jsbsim"
+
+
 class Metrics(_Model):
     """How the summary judges a run."""
 
@@ -488,6 +501,7 @@ class Scenario(_Model):
     agents: Annotated[list[Agent], Field(min_length=1, max_length=100000)]
     formation: Formation = Formation()
     environment: Environment = Environment()
+    autopilot: Autopilot = Autopilot()
     metrics: Metrics = Metrics()
     faults: Annotated[list[Fault], Field(max_length=1000)] = []
 

@@ -25,7 +25,9 @@ def test_x8_formation_converges_behind_a_virtual_leader():
     # every block fired duration x rate times (the recorder and state blocks once more, at the end)
     blocks = s["blocks"]
     assert blocks["control"] == blocks["middle_loop"] == 300 * 10
-    assert blocks["fbwa"] == 300 * 60
+    # the FBWA flies inside the FDMs (autopilot.fbwa: jsbsim); its Python block decodes the RC
+    # frames at the rate they come (tests/test_fbwa_jsbsim.py counts the Python FBWA's 60 Hz)
+    assert blocks["fbwa"] == 300 * 10
     assert blocks["recorder"] == 300 * 10 + 1
 
 

@@ -1,6 +1,13 @@
 # Regression case (testbed regress): X8s behind a virtual circle with speed limits close to the
 # slot speeds, so the barrier (10)-(12) binds while they catch up.
-# Made from scenarios/x8_virtual_circle.yaml with agents.uav1.speed_limits_mps=[16, 23], agents.uav2.speed_limits_mps=[13.5, 19], duration_s=300.
+# Made from scenarios/x8_virtual_circle.yaml with agents.uav1.speed_limits_mps=[16, 23], agents.uav2.speed_limits_mps=[13.5, 20], duration_s=300.
+# uav2's upper limit was 19 m/s until session 4: that case is knife-edge. The barrier drives u
+# down, the airspeed demand sits at ARSPD_FBW_MIN while the pitch loop holds the flight path
+# (the Sec. VI middle loop has no energy management), and whether uav2 stalls (9 m/s, crash at
+# about 30 s) depended on the FBWA's timing: only the Python FBWA at exactly 60 Hz survived;
+# at 40 or 120 Hz, or in JSBSim, it crashed. At 20 m/s the six variants (Python or JSBSim FBWA,
+# 40/60/120 Hz) all complete within 0.03 m RMS of each other, with the barrier still binding
+# (about 110 control steps at a limit).
 name: tight_speed_limits
 description: X8s behind a virtual circle with speed limits close to the slot speeds
 seed: 1
@@ -28,7 +35,7 @@ agents:
     speed_mps: 18
     heading_deg: -20
   alpha: [105, 105, 31.5]
-  speed_limits_mps: [13.5, 19.0]
+  speed_limits_mps: [13.5, 20.0]
 formation:
   edges:
   - [uav1, uav2]

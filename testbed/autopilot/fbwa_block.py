@@ -1,10 +1,16 @@
-"""The FBWA stub as a block of the lockstep loop: RC override frames in, surface commands out.
+"""The FBWA autopilot's blocks in the lockstep loop: RC override frames in.
 
-Reads ``rc.frames`` (one MAVLink RC_CHANNELS_OVERRIDE frame per aircraft, or None) and
-``aircraft`` (:class:`~testbed.plants.aircraft_fleet.FleetState`); writes ``surface.commands``
-(aileron, elevator, throttle) and ``fbwa.targets`` (roll, pitch targets, rad). A frame that fails
-to decode leaves that aircraft's last valid PWM in force (as a flight controller ignores a bad
-packet); the rejects are counted per aircraft.
+Both read ``rc.frames`` (one MAVLink RC_CHANNELS_OVERRIDE frame per aircraft, or None; several
+bus keys may cover the fleet in order). A frame that fails to decode leaves that aircraft's last
+valid PWM in force (as a flight controller ignores a bad packet); the rejects are counted per
+aircraft.
+
+- :class:`FBWABlock` runs the Python FBWA (``autopilot.fbwa: python``) at the autopilot rate: it
+  reads ``aircraft`` (:class:`~testbed.plants.aircraft_fleet.FleetState`) and writes
+  ``surface.commands`` (aileron, elevator, throttle) and ``fbwa.targets`` (roll, pitch, rad).
+- :class:`RcInputBlock` (``autopilot.fbwa: jsbsim``) only decodes, at the rate the frames come
+  (the control rate), and writes ``rc.pwm`` (n, 3: roll, pitch, throttle in us), which the fleet
+  hands to the FBWA system inside each FDM (:mod:`.fbwa_jsbsim`).
 """
 
 from __future__ import annotations
@@ -16,8 +22,48 @@ from testbed.autopilot.rc_override import MalformedFrameError, RcOverrideDecoder
 from testbed.sim import Bus
 
 
+class RcFrames:
+    """The PWM in force per aircraft, from the newest RC override frames on the bus."""
+
+    def __init__(self, n: int, initial_pwm: tuple[float, float, float],
+                 frame_keys: tuple[str, ...]) -> None:  # fmt: skip
+        """``frame_keys``: bus keys whose frame lists, concatenated in order, cover aircraft
+        0..n-1 (e.g. the followers' middle loop, then a leader's guidance)."""
+        self.frame_keys = frame_keys
+        self.decoders = [RcOverrideDecoder(system_id=k + 1) for k in range(n)]
+        self.pwm = np.tile(np.asarray(initial_pwm, dtype=float), (n, 1))  # roll, pitch, thr
+        self._last_frames: tuple | None = None
+
+    def update(self, bus: Bus) -> bool:
+        """Decode frames that are new since the last call (each frame once); True if any."""
+        lists = tuple(bus.get(key) for key in self.frame_keys)
+        if any(x is None for x in lists) or (
+            self._last_frames is not None
+            and all(a is b for a, b in zip(lists, self._last_frames, strict=True))
+        ):
+            return False
+        self._last_frames = lists
+        frames = [f for x in lists for f in x]
+        for k, frame in enumerate(frames):
+            if frame is None:
+                continue
+            try:
+                msg = self.decoders[k].decode(frame)
+            except MalformedFrameError:
+                continue
+            for c, value in enumerate((msg.roll_pwm, msg.pitch_pwm, msg.throttle_pwm)):
+                if value is not None:
+                    self.pwm[k, c] = value
+        return True
+
+    @property
+    def rejected(self) -> list[int]:
+        """Malformed frames rejected, per aircraft."""
+        return [d.rejected for d in self.decoders]
+
+
 class FBWABlock:
-    """FBWA for n aircraft at its own rate (default 60 Hz)."""
+    """The Python FBWA for n aircraft at its own rate (default 60 Hz)."""
 
     name = "fbwa"
     at_end = False
@@ -32,37 +78,17 @@ class FBWABlock:
         initial_pwm: tuple[float, float, float] = (1500.0, 1500.0, 1000.0),
         frame_keys: tuple[str, ...] = ("rc.frames",),
     ) -> None:
-        """``frame_keys``: bus keys whose frame lists, concatenated in order, cover aircraft
-        0..n-1 (e.g. the followers' middle loop, then a leader's guidance)."""
-        self.frame_keys = frame_keys
+        """``frame_keys`` as :class:`RcFrames`."""
         self.period_ticks = period_ticks
         self.fbwa = FBWA(n, rate_hz, params)
-        self.decoders = [RcOverrideDecoder(system_id=k + 1) for k in range(n)]
-        self.pwm = np.tile(np.asarray(initial_pwm, dtype=float), (n, 1))  # roll, pitch, thr
-        self._last_frames: tuple | None = None
+        self.rc = RcFrames(n, initial_pwm, frame_keys)
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
-        lists = tuple(bus.get(key) for key in self.frame_keys)
-        frames = None
-        if all(x is not None for x in lists) and (
-            self._last_frames is None
-            or any(a is not b for a, b in zip(lists, self._last_frames, strict=True))
-        ):  # each new frame decoded once
-            self._last_frames = lists
-            frames = [f for x in lists for f in x]
-            for k, frame in enumerate(frames):
-                if frame is None:
-                    continue
-                try:
-                    msg = self.decoders[k].decode(frame)
-                except MalformedFrameError:
-                    continue
-                for c, value in enumerate((msg.roll_pwm, msg.pitch_pwm, msg.throttle_pwm)):
-                    if value is not None:
-                        self.pwm[k, c] = value
+        self.rc.update(bus)
+        pwm = self.rc.pwm
         st = bus["aircraft"]
         out = self.fbwa.step(
-            self.pwm[:, 0], self.pwm[:, 1], self.pwm[:, 2],
+            pwm[:, 0], pwm[:, 1], pwm[:, 2],
             st.euler_rad[:, 0], st.euler_rad[:, 1], st.rates_rps[:, 0], st.rates_rps[:, 1],
             st.airspeed_mps,
         )  # fmt: skip
@@ -73,4 +99,36 @@ class FBWABlock:
     @property
     def rejected(self) -> list[int]:
         """Malformed frames rejected, per aircraft."""
-        return [d.rejected for d in self.decoders]
+        return self.rc.rejected
+
+
+class RcInputBlock:
+    """RC override frames -> ``rc.pwm`` for the FBWA inside the FDMs, at the frames' rate.
+
+    Writes a new array only when new frames arrived (the fleet writes the JSBSim properties when
+    the array changes); the first step puts the initial PWM on the bus."""
+
+    name = "fbwa"  # the autopilot's block, whichever way it runs (faults and counts name it so)
+    at_end = False
+    outputs = ("rc.pwm",)
+
+    def __init__(
+        self,
+        n: int,
+        period_ticks: int,
+        initial_pwm: tuple[float, float, float] = (1500.0, 1500.0, 1000.0),
+        frame_keys: tuple[str, ...] = ("rc.frames",),
+    ) -> None:
+        """``frame_keys`` as :class:`RcFrames`."""
+        self.period_ticks = period_ticks
+        self.rc = RcFrames(n, initial_pwm, frame_keys)
+
+    def step(self, tick: int, t: float, bus: Bus) -> str | None:
+        if self.rc.update(bus) or "rc.pwm" not in bus:
+            bus["rc.pwm"] = self.rc.pwm.copy()
+        return None
+
+    @property
+    def rejected(self) -> list[int]:
+        """Malformed frames rejected, per aircraft."""
+        return self.rc.rejected

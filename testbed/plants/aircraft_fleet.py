@@ -3,9 +3,11 @@
 Each aircraft is its own FGFDMExec with its own property tree and seeds, so aircraft never share
 state: stepping ten together gives the same trajectories as stepping each alone.
 
-Bus keys: reads ``surface.commands`` (aileron, elevator, throttle arrays (n,), normalised);
-publishes ``aircraft`` (:class:`FleetState`, arrays over aircraft, SI units, in E and the body
-frame).
+Bus keys: reads ``surface.commands`` (aileron, elevator, throttle arrays (n,), normalised) from
+the Python FBWA, or ``rc.pwm`` ((n, 3) roll, pitch, throttle PWM, us) for aircraft flying the
+FBWA system of :mod:`testbed.autopilot.fbwa_jsbsim` (written into the FDMs when the array
+changes; the first one engages the autopilots); publishes ``aircraft`` (:class:`FleetState`,
+arrays over aircraft, SI units, in E and the body frame).
 """
 
 from __future__ import annotations
@@ -58,6 +60,12 @@ class AircraftFleet:
         self.failed: tuple[int, str] | None = None
         self._getters = [a._read[k].get_double_value for a in aircraft for k in _PUBLISH_KEYS]
         self._setters = [node.set_double_value for a in aircraft for node in a._cmd]
+        fbwa = [a.fbwa_nodes() for a in aircraft]  # (engaged, roll, pitch, throttle PWM) or None
+        self._pwm_setters = [n.set_double_value for nodes in fbwa if nodes for n in nodes[1:]]
+        self._engage = [nodes[0].set_double_value for nodes in fbwa if nodes]
+        if self._engage and len(self._engage) != len(aircraft):
+            raise ValueError("either every aircraft of a fleet flies the FBWA system or none")
+        self._last_pwm = None
         origins = [a.origin for a in aircraft]
         radii = [o.radii() for o in origins]
         self._lat0 = np.array([o.lat_deg for o in origins])
@@ -100,6 +108,14 @@ class AircraftFleet:
             ail, elev, thr = (np.asarray(c, dtype=float).tolist() for c in commands)
             for k, setter in enumerate(self._setters):  # per aircraft: aileron, elevator, thr
                 setter((ail, elev, thr)[k % 3][k // 3])
+        pwm = bus.get("rc.pwm")
+        if pwm is not None and pwm is not self._last_pwm and self._pwm_setters:
+            if self._last_pwm is None:
+                for engage in self._engage:
+                    engage(1.0)
+            self._last_pwm = pwm
+            for setter, value in zip(self._pwm_setters, pwm.ravel().tolist(), strict=True):
+                setter(value)
         runs, checks = self._runs, self._checks
         for done in range(steps):
             for run in runs:

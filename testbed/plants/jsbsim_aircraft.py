@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import math
 import os
+import re
+import shutil
 import sys
 import tempfile
 from dataclasses import dataclass
@@ -176,6 +178,21 @@ class Origin:
         return lat, lon, self.alt_m - ned_m[2]
 
 
+def _with_systems(root: Path, name: str, systems: tuple[str, ...], tmp: Path) -> Path:
+    """A copy of the aircraft folder ``root/name`` under ``tmp`` whose model XML has
+    ``systems`` inserted before its ``<flight_control>`` (or at its end when it has none);
+    returns the new aircraft root (``tmp``)."""
+    shutil.copytree(root / name, tmp / name, ignore=shutil.ignore_patterns("__pycache__"))
+    xml_path = tmp / name / f"{name}.xml"
+    text = xml_path.read_text(encoding="utf-8")
+    found = re.search(r"<flight_control\b", text)
+    at = found.start() if found else text.rfind("</fdm_config>")
+    if at < 0:  # not a JSBSim model: let JSBSim reject it with its own message
+        return root
+    xml_path.write_text(text[:at] + "\n".join(systems) + "\n  " + text[at:], encoding="utf-8")
+    return tmp
+
+
 def _malfunction_properties(catalog: dict[str, str]) -> dict[str, str]:
     """Failure name -> JSBSim malfunction property of the aircraft's actuators: an elevon
     actuator (its name has 'elevon' and 'left' or 'right') stuck, the throttle one failed to 0."""
@@ -254,9 +271,14 @@ class JSBSimAircraft:
         seed: int = 0,
         origin: Origin | None = None,
         search_dirs: tuple[Path, ...] = (),
+        systems: tuple[str, ...] = (),
     ) -> None:
         """Load ``name`` from ``search_dirs`` or the shipped folder; ``seed`` seeds JSBSim's
-        random generators (turbulence) for this aircraft alone."""
+        random generators (turbulence) for this aircraft alone. ``systems``: ``<system>``
+        elements (XML text) to fly with the model, placed ahead of its ``<flight_control>`` (so
+        they run before the airframe's own channels read the commands), e.g. the FBWA of
+        :func:`testbed.autopilot.fbwa_jsbsim.fbwa_system_xml`. The model's files are not
+        changed: a copy of its folder with the systems added is loaded."""
         root = find_aircraft(name, tuple(search_dirs)).resolve()  # JSBSim resolves relative
         # paths against its own root directory, not the working directory
         self.name = name
@@ -265,11 +287,12 @@ class JSBSimAircraft:
         jsbsim.FGJSBBase().debug_lvl = 0  # silent start: no banner, no load chatter
         fdm = jsbsim.FGFDMExec(None)
         fdm.set_debug_level(0)
-        fdm.set_aircraft_path(str(root))
         fdm.set_engine_path(str(aircraft_root() / "Engines"))
         fdm.set_systems_path(str(root / name))
         fdm.set_dt(dt)  # before loading: the models size their servo delay lines from dt
-        with native_output() as chatter:
+        with native_output() as chatter, tempfile.TemporaryDirectory(prefix="testbed-") as tmp:
+            fdm.set_aircraft_path(str(root if not systems else _with_systems(root, name, systems,
+                                                                           Path(tmp))))  # fmt: skip
             try:
                 ok = fdm.load_model(name)
             except Exception as exc:  # JSBSim raises BaseError (and others) on broken XML
@@ -308,6 +331,16 @@ class JSBSimAircraft:
     def run(self) -> bool:
         """One physics step of dt."""
         return self.fdm.run()
+
+    def fbwa_nodes(self) -> tuple | None:
+        """The property nodes (engaged, roll PWM, pitch PWM, throttle PWM) of the FBWA system
+        when this aircraft was loaded with it (:mod:`testbed.autopilot.fbwa_jsbsim`), else None."""
+        from testbed.autopilot.fbwa_jsbsim import ENGAGED, PWM
+
+        pm = self.fdm.get_property_manager()
+        if not pm.hasNode(ENGAGED):
+            return None
+        return tuple(pm.get_node(name, False) for name in (ENGAGED, *PWM))
 
     def set_failure(self, failure: str, on: bool) -> None:
         """Switch a failure on or off through JSBSim's actuator malfunction properties:
