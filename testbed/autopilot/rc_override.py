@@ -1,19 +1,22 @@
-"""RC_CHANNELS_OVERRIDE (MAVLink message #70) frames, built and parsed with pymavlink.
+"""RC_CHANNELS_OVERRIDE (MAVLink message #70) frames, as pymavlink builds and parses them.
 
 The middle loop sends roll, pitch and throttle PWM (us) on channels 1-3 as a MAVLink 2 frame, the
 way the paper's Raspberry Pi drove the Pixhawk; the FBWA stub decodes the bytes. Channels 4-8 are
 sent as 65535, MAVLink's "ignore this field" (0 would release the channel, arduplane_facts 5.1).
 A frame with a bad checksum, a wrong length or another message id is rejected with
 :class:`MalformedFrameError`; the receiver keeps its last valid command.
+
+The bytes are packed and checked with :mod:`testbed.mavlink_frames` (the message layout and CRC
+from pymavlink, about 1 us a frame instead of pymavlink's 8-15 us); they are byte-identical to
+pymavlink's ``rc_channels_override_encode(...).pack()``, and pymavlink decodes them
+(``tests/test_mavlink_frames.py``).
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink2
+from testbed.mavlink_frames import RC_CHANNELS_OVERRIDE, FrameError, parse
 
 IGNORE = 65535
 GCS_SYSTEM_ID = 255  # ArduPilot accepts overrides only from its GCS id (SYSID_MYGCS, default 255)
@@ -38,17 +41,18 @@ class RcOverrideEncoder:
     """Builds frames from one sender (a middle loop on a companion computer)."""
 
     def __init__(self, target_system: int, source_system: int = GCS_SYSTEM_ID) -> None:
-        self._mav = mavlink2.MAVLink(None, srcSystem=source_system, srcComponent=190)
+        self.source_system = source_system
         self.target_system = target_system
+        self.seq = 0  # the MAVLink sequence number of the next frame (0..255)
 
     def encode(self, roll_pwm: int, pitch_pwm: int, throttle_pwm: int) -> bytes:
         """A MAVLink 2 frame with channels 1-3 set and 4-8 ignored. PWM must fit uint16."""
-        msg = self._mav.rc_channels_override_encode(
-            self.target_system, 1, int(roll_pwm), int(pitch_pwm), int(throttle_pwm),
-            IGNORE, IGNORE, IGNORE, IGNORE, IGNORE,
+        frame = RC_CHANNELS_OVERRIDE.pack(
+            self.seq, self.source_system, _COMPONENT,
+            (int(roll_pwm), int(pitch_pwm), int(throttle_pwm), IGNORE, IGNORE, IGNORE, IGNORE,
+             IGNORE, self.target_system, 1),
         )  # fmt: skip
-        frame = bytes(msg.pack(self._mav))
-        self._mav.seq = (self._mav.seq + 1) % 256  # pack() does not advance it; send() would
+        self.seq = (self.seq + 1) % 256
         return frame
 
 
@@ -56,7 +60,6 @@ class RcOverrideDecoder:
     """Parses frames for one vehicle; counts what it rejects."""
 
     def __init__(self, system_id: int, accept_from: int = GCS_SYSTEM_ID) -> None:
-        self._mav = mavlink2.MAVLink(None)
         self.system_id = system_id
         self.accept_from = accept_from
         self.rejected = 0
@@ -64,22 +67,21 @@ class RcOverrideDecoder:
     def decode(self, frame: bytes) -> RcOverride:
         """Decode one whole frame; raise MalformedFrameError (and count it) if it is not valid."""
         try:
-            msg = self._mav.decode(bytearray(frame))
-        except Exception as exc:  # pymavlink raises its own MAVError and struct/index errors
+            _, _, source, _, values = parse(frame, _LAYOUTS)
+        except FrameError as exc:
             self.rejected += 1
-            raise MalformedFrameError(f"not a valid MAVLink frame: {exc}") from None
-        if msg.get_msgId() != mavlink2.MAVLINK_MSG_ID_RC_CHANNELS_OVERRIDE:
+            raise MalformedFrameError(f"not a valid RC_CHANNELS_OVERRIDE frame: {exc}") from None
+        target = values[_TARGET]
+        if source != self.accept_from or target != self.system_id:
             self.rejected += 1
-            raise MalformedFrameError(f"unexpected message {msg.get_type()}")
-        if msg.get_srcSystem() != self.accept_from or msg.target_system != self.system_id:
-            self.rejected += 1
-            raise MalformedFrameError(
-                f"override from system {msg.get_srcSystem()} to {msg.target_system} ignored"
-            )
+            raise MalformedFrameError(f"override from system {source} to {target} ignored")
 
         def value(raw: int) -> int | None:
             return None if raw in (IGNORE, 0) else int(raw)
 
-        return RcOverride(
-            value(msg.chan1_raw), value(msg.chan2_raw), value(msg.chan3_raw), msg.get_srcSystem()
-        )
+        return RcOverride(value(values[0]), value(values[1]), value(values[2]), source)
+
+
+_COMPONENT = 190  # the component id the overrides have always carried (MAV_COMP_ID_MISSIONPLANNER)
+_LAYOUTS = {RC_CHANNELS_OVERRIDE.msg_id: RC_CHANNELS_OVERRIDE}
+_TARGET = RC_CHANNELS_OVERRIDE.index("target_system")

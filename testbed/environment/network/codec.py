@@ -1,11 +1,14 @@
-"""State broadcast frames: GLOBAL_POSITION_INT (#33) + ATTITUDE (#30), MAVLink 2, via pymavlink.
+"""State broadcast frames: GLOBAL_POSITION_INT (#33) + ATTITUDE (#30), MAVLink 2.
 
 One broadcast of one aircraft's estimated state is a :class:`StateSample`; :class:`StateCodec`
 turns it into the bytes of two MAVLink 2 frames, back to back, and parses such bytes back. The
 sender's MAVLink system id is the frame's source system (component 1, the autopilot), each frame
-carries that sender's own sequence number (one pymavlink ``MAVLink`` object per sender, as a real
-autopilot has one), and both frames carry ``time_boot_ms`` = the send time (ms), which is how the
-decoder pairs them.
+carries that sender's own sequence number (one counter per sender, as a real autopilot has one),
+and both frames carry ``time_boot_ms`` = the send time (ms), which is how the decoder pairs them.
+
+The frames are packed, and the usual datagram (one clean pair) parsed, by
+:mod:`testbed.mavlink_frames` (byte-identical to pymavlink, several times faster); anything else
+goes through pymavlink's decoder and its robust parser, which count what they skip.
 
 Frames and units: positions are NED in the scenario frame E (m) about an :class:`Origin`, mapped
 to WGS-84 geodetic with the same flat-earth radii as ``Origin.to_geodetic`` (inverse:
@@ -48,6 +51,8 @@ from numpy.typing import NDArray
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink2
 
+from testbed.mavlink_frames import ATTITUDE, GLOBAL_POSITION_INT, FrameError, parse
+
 if TYPE_CHECKING:
     from testbed.plants.jsbsim_aircraft import Origin
 
@@ -59,6 +64,8 @@ MAX_TIME_S = (2**32 - 1) / 1000.0  # time_boot_ms is uint32 ms
 INT16_MAX = 32767
 _MSG_GPI = mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 _MSG_ATT = mavlink2.MAVLINK_MSG_ID_ATTITUDE
+_GPI_LAYOUT = {GLOBAL_POSITION_INT.msg_id: GLOBAL_POSITION_INT}
+_ATT_LAYOUT = {ATTITUDE.msg_id: ATTITUDE}
 
 
 class _GeodeticOrigin(Protocol):
@@ -226,20 +233,13 @@ class StateCodec:
         self.origin = origin
         self.counters = DecodeCounters()
         self.saturated = 0
-        self._senders: dict[int, mavlink2.MAVLink] = {}
+        self._seq: dict[int, int] = {}  # per sender: the sequence number of its next frame
         self._parser = _new_parser()
         self._geo = GeodeticE7(origin)
 
-    def _mav(self, sender: int) -> mavlink2.MAVLink:
-        mav = self._senders.get(sender)
-        if mav is None:
-            mav = mavlink2.MAVLink(None, srcSystem=sender, srcComponent=COMPONENT_ID)
-            self._senders[sender] = mav
-        return mav
-
     def sequence(self, sender: int) -> int:
         """The sequence number the next frame from ``sender`` will carry (0..255)."""
-        return self._mav(sender).seq
+        return self._seq.get(sender, 0)
 
     def _velocity_cm(self, v_mps: float) -> int:
         cm = round(v_mps * 100.0)
@@ -269,29 +269,19 @@ class StateCodec:
         what :class:`StateSample` would check: a valid sender, finite values, t >= 0)."""
         if t_send_s > MAX_TIME_S:
             raise ValueError(f"t_send_s {t_send_s} s does not fit uint32 time_boot_ms")
-        mav = self._mav(sender)
+        seq = self._seq.get(sender, 0)
         north, east, down = position_ned_m
         vn, ve, vd = velocity_ned_mps
         roll, pitch, yaw = euler_rad
         t_ms = round(t_send_s * 1000.0)
         hdg = round(math.degrees(yaw) * 100.0) % 36000
         lat_e7, lon_e7, alt_mm, rel_mm = self._geo.encode(north, east, down)
-        gpi = mav.global_position_int_encode(
-            t_ms,
-            lat_e7,
-            lon_e7,
-            alt_mm,
-            rel_mm,
-            self._velocity_cm(vn),
-            self._velocity_cm(ve),
-            self._velocity_cm(vd),
-            hdg,
-        )
-        first = gpi.pack(mav)
-        mav.seq = (mav.seq + 1) % 256  # pack() does not advance it; send() would
-        att = mav.attitude_encode(t_ms, roll, pitch, _wrap_pi(yaw), 0.0, 0.0, 0.0)
-        second = att.pack(mav)
-        mav.seq = (mav.seq + 1) % 256
+        first = GLOBAL_POSITION_INT.pack(seq, sender, COMPONENT_ID, (
+            t_ms, lat_e7, lon_e7, alt_mm, rel_mm, self._velocity_cm(vn), self._velocity_cm(ve),
+            self._velocity_cm(vd), hdg))  # fmt: skip
+        second = ATTITUDE.pack((seq + 1) % 256, sender, COMPONENT_ID,
+                               (t_ms, roll, pitch, _wrap_pi(yaw), 0.0, 0.0, 0.0))  # fmt: skip
+        self._seq[sender] = (seq + 2) % 256
         return first + second
 
     def _parse(self, data: bytes) -> list[mavlink2.MAVLink_message]:
@@ -319,6 +309,9 @@ class StateCodec:
 
     def decode(self, data: bytes) -> list[StateSample]:
         """The samples in one received datagram, in the order their first frame appeared."""
+        fast = self._decode_pair(data)
+        if fast is not None:
+            return fast
         pending: dict[tuple[int, int], list] = {}  # (sender, t_ms) -> [gpi, att]
         order: list[tuple[int, int]] = []
         for msg in self._parse(data):
@@ -351,9 +344,39 @@ class StateCodec:
         self.counters.decoded += len(samples)
         return samples
 
+    def _decode_pair(self, data: bytes) -> list[StateSample] | None:
+        """What our links deliver: one GLOBAL_POSITION_INT then one ATTITUDE of the same sender
+        and time, both valid (:func:`testbed.mavlink_frames.parse`, about 1 us a frame); None
+        for anything else, which takes pymavlink's path (with its counting)."""
+        frames = _split_frames(data)
+        if frames is None or len(frames) != 2:
+            return None
+        try:
+            _, _, sender, _, gpi = parse(frames[0], _GPI_LAYOUT)
+            _, _, att_sender, _, att = parse(frames[1], _ATT_LAYOUT)
+        except FrameError:
+            return None
+        if sender != att_sender or sender == 0 or gpi[0] != att[0]:
+            return None
+        t_ms, lat, lon, _alt, rel, vx, vy, vz, _hdg = gpi
+        sample = self._sample_fields(sender, t_ms, lat, lon, rel, (vx, vy, vz), list(att[1:4]))
+        if sample is None:
+            return []
+        self.counters.decoded += 1
+        return [sample]
+
     def _sample(self, sender: int, gpi, att) -> StateSample | None:
-        north, east = self._geo.north_east(gpi.lat, gpi.lon)
+        v_cm = (gpi.vx, gpi.vy, gpi.vz)
         euler = [att.roll, att.pitch, att.yaw]
+        return self._sample_fields(
+            sender, gpi.time_boot_ms, gpi.lat, gpi.lon, gpi.relative_alt, v_cm, euler
+        )
+
+    def _sample_fields(
+        self, sender: int, t_ms: int, lat: int, lon: int, rel_mm: int, v_cm: tuple, euler: list
+    ) -> StateSample | None:
+        """A sample from the wire fields (None, counted as bad, if an angle is not finite)."""
+        north, east = self._geo.north_east(lat, lon)
         if not all(map(math.isfinite, euler)):  # only a forged frame with a valid CRC gets here
             self.counters.bad += 1
             return None
@@ -361,9 +384,9 @@ class StateCodec:
         sample = object.__new__(StateSample)
         fields = {
             "sender": sender,
-            "t_send_s": gpi.time_boot_ms / 1000.0,
-            "position_ned_m": np.array([north, east, -gpi.relative_alt / 1000.0]),
-            "velocity_ned_mps": np.array([gpi.vx / 100.0, gpi.vy / 100.0, gpi.vz / 100.0]),
+            "t_send_s": t_ms / 1000.0,
+            "position_ned_m": np.array([north, east, -rel_mm / 1000.0]),
+            "velocity_ned_mps": np.array([v_cm[0] / 100.0, v_cm[1] / 100.0, v_cm[2] / 100.0]),
             "euler_rad": np.array(euler),
         }
         for name, value in fields.items():
