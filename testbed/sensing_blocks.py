@@ -143,16 +143,24 @@ class StateSource:
         from the last fix with ideal inertial sensors. In a GNSS outage the age grows and the
         estimate drifts at the last fix's velocity error."""
         est_pos, est_vel = pos.copy(), vel.copy()
-        physics = self.gps.physics_hz
-        for k in np.flatnonzero(fix.valid):
-            t_fix = fix.t_fix_s[k]
-            if t_fix != self._err_t[k]:  # a new fix: its error against the truth at its epoch
-                at = self.gps.history[round(t_fix * physics)]
-                self._err_t[k] = t_fix
-                self._err_pos[k] = fix.position[k] - at[0][k]
-                self._err_vel[k] = fix.velocity[k] - at[1][k]
-            est_pos[k] = pos[k] + (self._err_pos[k] + self._err_vel[k] * (t - t_fix))
-            est_vel[k] = vel[k] + self._err_vel[k]
+        valid = fix.valid
+        t_fix = fix.t_fix_s
+        new = valid & (t_fix != self._err_t)
+        if new.any():  # new fixes: their errors against the truth at their epochs (one epoch
+            # for all nodes but after an outage or at the start)
+            for epoch in np.unique(t_fix[new]).tolist():
+                rows = new & (t_fix == epoch)
+                at_pos, at_vel = self.gps.history[round(epoch * self.gps.physics_hz)]
+                self._err_pos[rows] = fix.position[rows] - at_pos[rows]
+                self._err_vel[rows] = fix.velocity[rows] - at_vel[rows]
+            self._err_t[new] = t_fix[new]
+        if valid.all():
+            est_pos += self._err_pos + self._err_vel * (t - t_fix)[:, None]
+            est_vel += self._err_vel
+        else:
+            age = (t - t_fix[valid])[:, None]
+            est_pos[valid] = pos[valid] + (self._err_pos[valid] + self._err_vel[valid] * age)
+            est_vel[valid] = vel[valid] + self._err_vel[valid]
         return est_pos, est_vel
 
 

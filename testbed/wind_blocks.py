@@ -51,8 +51,9 @@ class WindBlock:
         self.dryden = dryden
         self.period_ticks = period_ticks
         managers = [a.fdm.get_property_manager() for a in aircraft]
-        self._wind_nodes = [[pm.get_node(p, False) for p in WIND] for pm in managers]
-        self._gust_nodes = [[pm.get_node(p, False) for p in GUST] for pm in managers]
+        # one flat list of bound setters: per aircraft the three wind then the three gust axes
+        self._setters = [pm.get_node(p, False).set_double_value for pm in managers
+                         for p in (*WIND, *GUST)]  # fmt: skip
         self._turb_nodes = [[pm.get_node(p, False) for p in TURB_NED] for pm in managers]
         self._last_tick = -1
 
@@ -65,11 +66,9 @@ class WindBlock:
         if self.field is not None:
             gust = gust + self.field.sample(pos, t)
         if tick != self._last_tick:
-            for k in range(len(self.aircraft)):
-                for node, value in zip(self._wind_nodes[k], steady_only[k], strict=True):
-                    node.set_double_value(value / FT)
-                for node, value in zip(self._gust_nodes[k], gust[k], strict=True):
-                    node.set_double_value(value / FT)
+            values = (np.hstack([steady_only, gust]) / FT).ravel().tolist()
+            for setter, value in zip(self._setters, values, strict=True):
+                setter(value)
             self._last_tick = tick
         total = steady_only + gust
         if self.dryden:
