@@ -147,7 +147,9 @@ class MiddleLoop:
              throttle_pwm(thr_cmd, self.fbwa)], axis=1,
         )  # fmt: skip
         pwm = np.rint(pwm)
-        ok = np.isfinite(pwm).all(axis=1)  # a non-finite command has no frame (the FBWA keeps
-        frames = [e.encode(*pwm[k]) if ok[k] else None  # the last one; the loop's finite
-                  for k, e in enumerate(self.encoders)]  # check ends the run)  # fmt: skip
+        # a non-finite command has no frame (the FBWA keeps the last one; the loop's finite check
+        # ends the run)
+        ok = np.isfinite(pwm).all(axis=1).tolist()
+        rows = pwm.tolist()
+        frames = [e.encode(*rows[k]) if ok[k] else None for k, e in enumerate(self.encoders)]
         return MiddleLoopOutput(roll_cmd, pitch_cmd, thr_cmd, pwm, frames, u2)
