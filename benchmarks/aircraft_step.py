@@ -3,9 +3,11 @@ c172p in the same process (issue 3's benchmark).
 
     python benchmarks/aircraft_step.py [--steps 24000]
 
-Prints microseconds per step: the raw FDM ``run()`` of each model; the adapter's state read-back;
-and the FBWA autopilot per tick (it runs at 60 Hz, every second physics tick at 120 Hz, with one
-RC override frame decoded per 10 Hz control step), amortised per physics tick.
+Prints microseconds per step: the raw FDM ``run()`` of each model, and with the FBWA system of
+``autopilot.fbwa: jsbsim`` engaged (its 60 Hz channel inside the step); the adapter's state
+read-back; and the Python FBWA (``autopilot.fbwa: python``) per tick (it runs at 60 Hz, every
+second physics tick at 120 Hz, with one RC override frame decoded per 10 Hz control step),
+amortised per physics tick.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import jsbsim
 import numpy as np
 
 from testbed.autopilot.fbwa import FBWA
+from testbed.autopilot.fbwa_jsbsim import ENGAGED, fbwa_system_xml
 from testbed.autopilot.rc_override import RcOverrideDecoder, RcOverrideEncoder
 from testbed.plants.jsbsim_aircraft import JSBSimAircraft, Origin, start_trimmed
 
@@ -64,7 +67,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=24000)
     args = ap.parse_args()
     n = args.steps
-    print(f"{'model':<26}{'run() us':>10}{'state read us':>15}")
+    print(f"{'model':<26}{'run() us':>10}{'with FBWA us':>14}{'state read us':>15}")
     print(f"{'c172p (JSBSim shipped)':<26}{c172p(n):>10.1f}")
     origin = Origin(38.05, -84.6, 300.0)
     for name in ("skywalker_x8", "skywalker_x8_gryte2018"):
@@ -73,11 +76,15 @@ def main() -> None:
         start_trimmed(a, tr, np.array([0.0, 0.0, -100.0]), 0.0)
         run_us = per_step(a.run, n)
         state_us = per_step(a.state, n // 4)
-        print(f"{name:<26}{run_us:>10.1f}{state_us:>15.1f}")
+        b = JSBSimAircraft(name, origin=origin, systems=(fbwa_system_xml(),))
+        start_trimmed(b, tr, np.array([0.0, 0.0, -100.0]), 0.0)
+        b.fdm[ENGAGED] = 1.0
+        fbwa_us = per_step(b.run, n)
+        print(f"{name:<26}{run_us:>10.1f}{fbwa_us:>14.1f}{state_us:>15.1f}")
     print()
-    print(f"{'aircraft':>8}{'FBWA + decode, us per aircraft per tick':>42}")
+    print(f"{'aircraft':>8}{'Python FBWA + decode, us per aircraft per tick':>49}")
     for count in (1, 10, 100):
-        print(f"{count:>8}{fbwa_per_aircraft_tick(count, max(1200, n // count)):>42.1f}")
+        print(f"{count:>8}{fbwa_per_aircraft_tick(count, max(1200, n // count)):>49.1f}")
 
 
 if __name__ == "__main__":

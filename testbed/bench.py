@@ -7,7 +7,8 @@ For each size n (followers; an X8 leader flies too, so n + 1 aircraft):
     nothing else;
 (b) full: the paper's stack (FBWA, middle loop, formation law, L1 leader) with every environment
     model of the paper scenario on (wind, coherent turbulence, GNSS, airspeed, MAVLink network),
-    recording off;
+    recording off; the FBWA runs where the scenario default puts it, inside each FDM
+    (``autopilot.fbwa: jsbsim``), so (b) pays its cost in JSBSim's step and (a) does not;
 (c) recorded: (b) recording to a ``.rrd`` file.
 
 Reported as aircraft-seconds simulated per wall second, with the ratios full/raw (the share of
