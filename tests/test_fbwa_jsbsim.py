@@ -119,3 +119,22 @@ def test_closed_loop_flies_the_same_either_way(both_ways):
     assert j["status"] == p["status"] == "completed"
     assert j["blocks"]["fbwa"] == 60 * 10
     assert p["blocks"]["fbwa"] == 60 * 60
+
+
+def test_a_model_in_another_encoding_gets_the_system_byte_for_byte(tmp_path):
+    """The copy keeps the model's bytes: a Latin-1 file with a non-ASCII comment loads plain and
+    with the FBWA."""
+    import shutil
+
+    from testbed.plants.jsbsim_aircraft import aircraft_root
+
+    shutil.copytree(aircraft_root() / "skywalker_x8", tmp_path / "x8_latin1")
+    src = tmp_path / "x8_latin1" / "skywalker_x8.xml"
+    text = src.read_text(encoding="utf-8").replace(
+        '<?xml version="1.0"?>', '<?xml version="1.0" encoding="ISO-8859-1"?>\n<!-- Løw -->', 1
+    )
+    src.unlink()
+    (tmp_path / "x8_latin1" / "x8_latin1.xml").write_bytes(text.encode("latin-1"))
+    plain = JSBSimAircraft("x8_latin1", search_dirs=(tmp_path,))
+    with_fbwa = JSBSimAircraft("x8_latin1", search_dirs=(tmp_path,), systems=(fbwa_system_xml(),))
+    assert plain.fbwa_nodes() is None and with_fbwa.fbwa_nodes() is not None

@@ -184,12 +184,14 @@ def _with_systems(root: Path, name: str, systems: tuple[str, ...], tmp: Path) ->
     returns the new aircraft root (``tmp``)."""
     shutil.copytree(root / name, tmp / name, ignore=shutil.ignore_patterns("__pycache__"))
     xml_path = tmp / name / f"{name}.xml"
-    text = xml_path.read_text(encoding="utf-8")
+    # bytes kept as they are whatever the file's declared encoding (systems are ASCII)
+    text = xml_path.read_text(encoding="utf-8", errors="surrogateescape")
     found = re.search(r"<flight_control\b", text)
     at = found.start() if found else text.rfind("</fdm_config>")
     if at < 0:  # not a JSBSim model: let JSBSim reject it with its own message
         return root
-    xml_path.write_text(text[:at] + "\n".join(systems) + "\n  " + text[at:], encoding="utf-8")
+    xml_path.write_text(text[:at] + "\n".join(systems) + "\n  " + text[at:], encoding="utf-8",
+                        errors="surrogateescape")  # fmt: skip
     return tmp
 
 
