@@ -15,6 +15,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from testbed.arrays import row_norms
 from testbed.autopilot.middle_loop import MiddleLoop
 from testbed.formation import AgentStates
 from testbed.sim import Bus
@@ -42,7 +43,7 @@ class AircraftAgentsBlock:
         e1 = np.zeros((n, 3))
         e1[:, 0] = 1.0
         bus["agents"] = AgentStates(
-            q=st.position_m[:n], q_dot=v, s=np.linalg.norm(v, axis=1), R=velocity_frames(v), v=e1
+            q=st.position_m[:n], q_dot=v, s=row_norms(v), R=velocity_frames(v), v=e1
         )
         extra = bus.setdefault("record.extra", {})
         extra["roll_rad"], extra["pitch_rad"], extra["yaw_rad"] = st.euler_rad[:n].T.copy()

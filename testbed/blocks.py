@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from testbed.arrays import row_norms
 from testbed.formation import (
     AgentStates,
     FormationLaw,
@@ -164,7 +165,7 @@ class Recorder:
         q_des = q_g + self.d @ R_g.T
         zeta = states.q - q_des
         self.t[k] = t
-        self.zeta_norm[k] = np.linalg.norm(zeta, axis=1)
+        self.zeta_norm[k] = row_norms(zeta)
         self.zeta_sum[k] = zeta.sum(axis=0)
         self.zeta_sq_sum[k] = float(np.einsum("na,na->", zeta, zeta))
         self.s[k] = states.s
@@ -193,6 +194,6 @@ class Recorder:
             if law is not None:
                 self.u[k] = law.u
                 pointing = np.einsum("nab,nb->na", states.R, states.v) - law.b_d
-                self.pointing_error[k] = np.linalg.norm(pointing, axis=1)
+                self.pointing_error[k] = row_norms(pointing)
         self.count += 1
         return None

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from testbed.arrays import row_norms
 from testbed.environment.network import NeighbourTable, Network, StateSample
 from testbed.environment.sensors import AirspeedSensor, GpsReceiver, StateEstimator
 from testbed.formation import AgentStates, Graph, LeaderSignals, NeighbourData
@@ -301,7 +302,7 @@ class EnvironmentSensingBlock:
                 self.table.update(receiver, sample, t)
         est_pos, est_vel, _, true_pos, _ = self.source.at(tick, t, bus)
         q, q_dot = est_pos[:n], est_vel[:n]
-        s = np.linalg.norm(q_dot, axis=1)
+        s = row_norms(q_dot)
         if self.use_velocity_frames:  # aircraft: course angles from the velocity (Sec. VI)
             R = velocity_frames(q_dot)
         else:  # unicycle: its attitude is known (an AHRS); only position and velocity are sensed
@@ -330,7 +331,7 @@ class EnvironmentSensingBlock:
             oldest = np.zeros(n)
             np.maximum.at(oldest, self.graph.receiver, self.edge_age)
             extra["neighbour_age_max_s"] = oldest
-        extra["estimate_error_m"] = np.linalg.norm(q - true_pos[:n], axis=1)
+        extra["estimate_error_m"] = row_norms(q - true_pos[:n])
         return None
 
     def _leader(self, t: float, own: AgentStates) -> LeaderSignals:

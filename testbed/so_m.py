@@ -14,6 +14,8 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from testbed.arrays import clamp, row_norms
+
 Array = NDArray[np.float64]
 
 
@@ -117,8 +119,8 @@ def velocity_frames(velocity: Array) -> Array:
     (the 3-2-1 convention of Sec. VI for R_g and for an aircraft's unicycle attitude R_i)."""
     velocity = np.asarray(velocity, dtype=float)
     psi = np.arctan2(velocity[:, 1], velocity[:, 0])
-    speed = np.linalg.norm(velocity, axis=1)
-    theta = np.arcsin(np.clip(-velocity[:, 2] / np.where(speed > 0, speed, 1.0), -1.0, 1.0))
+    speed = row_norms(velocity)
+    theta = np.arcsin(clamp(-velocity[:, 2] / np.where(speed > 0, speed, 1.0), -1.0, 1.0))
     cp, sp, ct, st = np.cos(psi), np.sin(psi), np.cos(theta), np.sin(theta)
     R = np.zeros((len(psi), 3, 3))
     R[:, 0, 0], R[:, 0, 1], R[:, 0, 2] = cp * ct, -sp, cp * st

@@ -29,6 +29,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import NDArray
 
+from testbed.arrays import clamp
+
 Array = NDArray[np.float64]
 GRAVITY_MSS = 9.80665  # AP_Math GRAVITY_MSS
 
@@ -84,21 +86,16 @@ class FBWAOutput:
     pitch_target_rad: Array
 
 
-def _clamp(x: Array, lo: float | Array, hi: float | Array) -> Array:
-    """np.clip without its dispatch overhead (several us per call on small arrays)."""
-    return np.minimum(np.maximum(x, lo), hi)
-
-
 def norm_input(pwm: Array, lo: float, trim: float, hi: float) -> Array:
     """RC_Channel::norm_input: each half scaled about trim, result clamped to [-1, 1]."""
     pwm = np.asarray(pwm, dtype=float)
     n = np.where(pwm < trim, (pwm - trim) / (trim - lo), (pwm - trim) / (hi - trim))
-    return _clamp(n, -1.0, 1.0)
+    return clamp(n, -1.0, 1.0)
 
 
 def throttle_fraction(pwm: Array, lo: float, hi: float) -> Array:
     """pwm_to_range without dead zone: PWM clamped to [lo, hi], mapped to 0..1."""
-    pwm = _clamp(np.asarray(pwm, dtype=float), lo, hi)
+    pwm = clamp(np.asarray(pwm, dtype=float), lo, hi)
     return (pwm - lo) / (hi - lo)
 
 
@@ -135,14 +132,14 @@ class _RateLoop:
             self.deriv = self.deriv + self.a_d * (raw - self.deriv)
         self.err = err
         self.started = True
-        new_i = _clamp(self.integ + self.I * err * self.dt, -self.IMAX, self.IMAX)
+        new_i = clamp(self.integ + self.I * err * self.dt, -self.IMAX, self.IMAX)
         # AC_PID limit: at full surface the integrator may only shrink; underspeed freezes it
         limited = np.abs(self.last_deg) >= 45.0
         shrink = np.abs(new_i) < np.abs(self.integ)
         self.integ = np.where(freeze | (limited & ~shrink), self.integ, new_i)
         ff = self.FF * self.target / scaler
         out = np.degrees(ff + self.P * err + self.integ + self.D * self.deriv)
-        self.last_deg = _clamp(out, -45.0, 45.0)
+        self.last_deg = clamp(out, -45.0, 45.0)
         return self.last_deg
 
 
@@ -173,7 +170,7 @@ class FBWA:
         s_max = max(2.0, p.SCALING_SPEED / (0.7 * v_min))
         v = np.asarray(airspeed_mps, dtype=float)
         s = np.divide(p.SCALING_SPEED, v, out=np.full(v.shape, s_max), where=v > 1e-3)
-        return _clamp(s, s_min, s_max)
+        return clamp(s, s_min, s_max)
 
     def step(
         self,
@@ -194,8 +191,8 @@ class FBWA:
         v = np.maximum(np.asarray(airspeed_mps, dtype=float), max(par.AIRSPEED_MIN, 1.0))
         roll_rate = np.degrees(roll_t - phi) / max(par.RLL2SRV_TCONST, 0.05)
         if par.RLL2SRV_RMAX > 0:
-            roll_rate = _clamp(roll_rate, -par.RLL2SRV_RMAX, par.RLL2SRV_RMAX)
-        phi_c = _clamp(phi, np.radians(-80), np.radians(80))
+            roll_rate = clamp(roll_rate, -par.RLL2SRV_RMAX, par.RLL2SRV_RMAX)
+        phi_c = clamp(phi, np.radians(-80), np.radians(80))
         turn = par.PTCH2SRV_RLL * np.abs(
             np.degrees(GRAVITY_MSS * np.cos(theta) * np.tan(phi_c) * np.sin(phi_c) / v)
         )
@@ -205,7 +202,7 @@ class FBWA:
         roll_out = self.roll.step(roll_rate, p_rps, s, airspeed <= par.AIRSPEED_MIN)
         pitch_out = self.pitch.step(pitch_rate, q_rps, s, airspeed <= 0.5 * par.AIRSPEED_MIN)
         thr = throttle_fraction(throttle_pwm, par.RC_MIN_US, par.RC_MAX_US)
-        thr = _clamp(thr, par.THR_MIN / 100.0, par.THR_MAX / 100.0)
+        thr = clamp(thr, par.THR_MIN / 100.0, par.THR_MAX / 100.0)
         return FBWAOutput(
             aileron=roll_out / 45.0,
             elevator=-pitch_out / 45.0,

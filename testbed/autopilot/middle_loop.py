@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from testbed.arrays import clamp, row_norms
 from testbed.autopilot.fbwa import FBWAParams, pitch_pwm, roll_pwm, throttle_pwm
 from testbed.autopilot.pid import PID, PIDGains
 from testbed.autopilot.rc_override import RcOverrideEncoder
@@ -77,8 +78,8 @@ def wrap_pi(angle: Array) -> Array:
 
 def course_angles(velocity: Array) -> tuple[Array, Array]:
     """(theta, psi): flight-path and course angles of velocities (n, 3) in NED (rad)."""
-    speed = np.linalg.norm(velocity, axis=1)
-    theta = np.arcsin(np.clip(-velocity[:, 2] / speed, -1.0, 1.0))
+    speed = row_norms(velocity)
+    theta = np.arcsin(clamp(-velocity[:, 2] / speed, -1.0, 1.0))
     psi = np.arctan2(velocity[:, 1], velocity[:, 0])
     return theta, psi
 
@@ -129,14 +130,14 @@ class MiddleLoop:
         """
         p = self.p
         theta_i, psi_i = course_angles(velocity)
-        theta_d = np.arcsin(np.clip(-p_d[:, 2] / s_d, -1.0, 1.0))
+        theta_d = np.arcsin(clamp(-p_d[:, 2] / s_d, -1.0, 1.0))
         psi_d = np.arctan2(p_d[:, 1], p_d[:, 0])
-        s = np.linalg.norm(velocity, axis=1)
+        s = row_norms(velocity)
         pitch_cmd = self.pitch.step(theta_d - theta_i, feedforward=theta_d)
         ff_roll = np.arctan(desired_course_rate(p_d, p_d_dot) * s / G) * np.cos(theta_hat)
         roll_cmd = self.roll.step(wrap_pi(psi_d - psi_i), feedforward=ff_roll)
         u1 = u + airspeed - s
-        u2 = np.clip(u1, p.ARSPD_FBW_MIN, p.ARSPD_FBW_MAX)
+        u2 = clamp(u1, p.ARSPD_FBW_MIN, p.ARSPD_FBW_MAX)
         s0 = p.TRIM_ARSPD_CM / 100.0
         ff_thr = (
             p.TRIM_THROTTLE + p.T1 * (u2 - s0) + p.TECS_RLL2THR * (1.0 / np.cos(phi_hat) ** 2 - 1)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from testbed.arrays import clamp
 from testbed.formation.barrier import barrier, barrier_denominator, barrier_dsd
 from testbed.formation.graph import Graph
 from testbed.formation.saturation import rho, rho_prime_apply
@@ -273,8 +274,8 @@ class FormationLaw:
         outside = (states.s <= g.s_low) | (states.s >= g.s_high)
         a1_violated = (s_d <= g.s_low) | (s_d >= g.s_high)
         lo, hi = g.s_low + self._margin, g.s_high - self._margin
-        s_in = np.clip(states.s, lo, hi)
-        s_d_in = np.clip(s_d, lo, hi)
+        s_in = clamp(states.s, lo, hi)
+        s_d_in = clamp(s_d, lo, hi)
         u = speed_control(s_in, s_d_in, s_d_dot, g)
         Omega = angular_velocity_control(states.R, states.v, p_d, p_d_dot, s_d, g.eta)
         return LawOutput(
