@@ -67,9 +67,7 @@ class MessageLayout:
     def pack(self, seq: int, system: int, component: int, values: tuple | list) -> bytes:
         """One frame. ``values`` in wire order; fields left off at the end (the extensions)
         are 0. Ints must fit their fields (struct.error otherwise), floats go as float32."""
-        k = len(values)
-        payload = self._struct.pack(*values, *self._zeros[k:]) if k < len(self._zeros) else (
-            self._struct.pack(*values))  # fmt: skip
+        payload = self._struct.pack(*values, *self._zeros[len(values) :])
         payload = payload.rstrip(b"\0") or b"\0"
         head = bytes((MAGIC_V2, len(payload), 0, 0, seq, system, component)) + self._id
         body = head + payload
