@@ -21,7 +21,8 @@ import numpy as np
 from testbed.autopilot.fbwa import FBWA
 from testbed.autopilot.fbwa_jsbsim import ENGAGED, fbwa_system_xml
 from testbed.autopilot.rc_override import RcOverrideDecoder, RcOverrideEncoder
-from testbed.plants.jsbsim_aircraft import JSBSimAircraft, Origin, start_trimmed
+from testbed.geodesy import Origin
+from testbed.plants.jsbsim_aircraft import JSBSimAircraft, start_trimmed
 
 
 def per_step(fn, steps: int) -> float:

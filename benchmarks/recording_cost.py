@@ -15,6 +15,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from testbed.assembly.telemetry import run_info
 from testbed.build import load_and_build
 from testbed.runner import make_simulation
 from testbed.telemetry.session import TelemetryOptions, TelemetrySession
@@ -28,7 +29,7 @@ def wall(duration: float, rrd: bool, tlog: bool, folder: Path) -> float:
     session = None
     if rrd or tlog:
         options = TelemetryOptions(rrd=folder / "r.rrd" if rrd else None, tlog=tlog)
-        session = TelemetrySession(options, built, folder / "tlog")
+        session = TelemetrySession(options, run_info(built), folder / "tlog")
         session.attach(sim, rec, "bench")
     t0 = time.perf_counter()
     sim.run()

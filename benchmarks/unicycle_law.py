@@ -18,11 +18,11 @@ import time
 
 import numpy as np
 
+from testbed.assembly.unicycle import unicycle_simulation
 from testbed.build import initial_rotation
 from testbed.formation import FormationLaw, Gains, LeaderSignals, NeighbourData, build_graph
 from testbed.leaders import Circle
 from testbed.plants.unicycle import UnicycleState
-from testbed.runner import unicycle_simulation
 
 
 def make_case(n: int, m: int = 3):

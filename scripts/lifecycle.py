@@ -39,7 +39,8 @@ from typing import Any
 import numpy as np
 from rss import rss_mb  # scripts/rss.py (this folder is on sys.path when run as a script)
 
-from testbed.plants.jsbsim_aircraft import JSBSimAircraft, Origin, Trim, start_trimmed
+from testbed.geodesy import Origin
+from testbed.plants.jsbsim_aircraft import JSBSimAircraft, Trim, start_trimmed
 
 AIRCRAFT = "skywalker_x8"
 DT = 1 / 120

@@ -12,7 +12,8 @@ import argparse
 import math
 from pathlib import Path
 
-from testbed.plants.jsbsim_aircraft import JSBSimAircraft, Origin
+from testbed.geodesy import Origin
+from testbed.plants.jsbsim_aircraft import JSBSimAircraft
 from testbed.plants.x8_modes import jsbsim_modes
 from testbed.plants.x8_reference import LOWHANSEN_AIRFRAME, lowhansen_trim, reference_modes
 

@@ -6,7 +6,7 @@ The run is the one ``testbed run`` makes with recording off (``make_simulation(b
 keep_series=False)``, then ``sim.run(progress=...)``). The progress callback samples the
 resident set size (VmRSS from /proc/self/status) every simulated 60 s. At the end the script
 prints the status (must be 'completed'; a NaN state ends a run 'diverged'), checks that the
-summary built from the recorder (``runner.summarise`` + ``add_environment_summary``) and the
+summary built from the recorder (``runner.summarise`` + ``add_reports``) and the
 recorder's own columns are free of NaN, and reports wall time, real-time factor, RSS at the
 start, at 10 min and at the end, and the growth per simulated hour after the first 10 minutes.
 Memory counts as bounded below 10 MB per simulated hour; the script exits 1 otherwise, or on a
@@ -42,7 +42,7 @@ import numpy as np
 from rss import rss_mb  # scripts/rss.py (this folder is on sys.path when run as a script)
 
 from testbed.build import load_and_build
-from testbed.runner import add_environment_summary, make_simulation, summarise
+from testbed.runner import add_reports, make_simulation, summarise
 from testbed.scenario import shipped_scenarios
 
 SCENARIO = "paper_2019_rectangle.yaml"
@@ -120,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     end_snapshot = tracemalloc.take_snapshot() if args.tracemalloc else None
 
     summary = summarise(built, result, rec, wall)
-    add_environment_summary(summary, sim, rec)
+    add_reports(summary, sim.reports(rec), result)
     bad = nan_paths(summary)
     k = rec.count
     columns = {"zeta_norm": rec.zeta_norm, "s": rec.s, "s_d": rec.s_d, "zeta_sum": rec.zeta_sum}

@@ -5,7 +5,7 @@ Per control period: :class:`AircraftAgentsBlock` turns the fleet's state into th
 R_i e1 along the velocity, zero roll, as Sec. VI converts between the unicycle and the aircraft);
 the unicycle run's sensing and control blocks evaluate the law; :class:`MiddleLoopBlock` turns
 (p_d, p_d_dot, s_d, u) into RC override frames for the FBWA block, which runs at its own rate.
-Bus keys as in :mod:`testbed.blocks`, plus ``aircraft`` (fleet state), ``rc.frames``.
+Bus entries: :mod:`testbed.bus`.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from testbed import bus as keys
 from testbed.arrays import row_norms
 from testbed.autopilot.middle_loop import MiddleLoop
 from testbed.formation import AgentStates
@@ -29,27 +30,34 @@ class AircraftAgentsBlock:
 
     name = "agents"
     at_end = True
-    outputs = ("agents",)
+    inputs = (keys.AIRCRAFT,)
+    checked = (keys.AGENTS,)
 
-    def __init__(self, period_ticks: int, n: int) -> None:
-        """``n`` followers: the first n aircraft of the fleet (a flying leader comes after)."""
+    def __init__(self, period_ticks: int, n: int, flying_leader: bool = False) -> None:
+        """``n`` followers: the first n aircraft of the fleet (a flying leader comes after, and
+        its attitude goes to ``record.leader_euler``)."""
         self.period_ticks = period_ticks
         self.n = n
+        self.flying_leader = flying_leader
+        self.outputs = (keys.AGENTS, keys.columns(self.name)) + (
+            (keys.RECORD_LEADER_EULER,) if flying_leader else ()
+        )
+        self._columns: dict[str, Array] = {}
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
-        st = bus["aircraft"]
+        st = bus[keys.AIRCRAFT]
         n = self.n
         v = st.velocity_mps[:n]
         e1 = np.zeros((n, 3))
         e1[:, 0] = 1.0
-        bus["agents"] = AgentStates(
+        bus[keys.AGENTS] = AgentStates(
             q=st.position_m[:n], q_dot=v, s=row_norms(v), R=velocity_frames(v), v=e1
         )
-        extra = bus.setdefault("record.extra", {})
+        extra = bus[keys.columns(self.name)] = self._columns
         extra["roll_rad"], extra["pitch_rad"], extra["yaw_rad"] = st.euler_rad[:n].T.copy()
         extra["airspeed_mps"] = st.airspeed_mps[:n].copy()
-        if len(st.euler_rad) > n:  # a flying leader is the last aircraft
-            bus["record.leader_euler"] = st.euler_rad[-1].copy()
+        if self.flying_leader:  # a flying leader is the last aircraft
+            bus[keys.RECORD_LEADER_EULER] = st.euler_rad[-1].copy()
         return None
 
 
@@ -58,30 +66,34 @@ class MiddleLoopBlock:
 
     name = "middle_loop"
     at_end = False
-    outputs = ("middle_loop",)
+    inputs = (keys.LAW, keys.AIRCRAFT, keys.SENSED_AGENTS)
+    optional_inputs = (keys.ESTIMATE_AIRSPEED,)
+    outputs = (keys.RC_FRAMES, keys.MIDDLE_LOOP, keys.columns("middle_loop"))
+    checked = (keys.MIDDLE_LOOP,)
 
     def __init__(self, loop: MiddleLoop, period_ticks: int, n: int) -> None:
         self.loop = loop
         self.period_ticks = period_ticks
         self.n = n
+        self._columns: dict[str, Array] = {}
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
-        law = bus["law"]
-        st = bus["aircraft"]
+        law = bus[keys.LAW]
+        st = bus[keys.AIRCRAFT]
         n = self.n
         # The follower's own estimates (its velocity as sensed, its airspeed sensor when there is
         # one); attitude comes from the AHRS, taken as exact.
-        velocity = bus["sensed.agents"].q_dot
-        airspeed = bus.get("estimate.airspeed")
+        velocity = bus[keys.SENSED_AGENTS].q_dot
+        airspeed = bus.get(keys.ESTIMATE_AIRSPEED)
         if airspeed is None:
             airspeed = st.airspeed_mps[:n]
         out = self.loop.step(
             law.p_d, law.p_d_dot, law.s_d, law.u, velocity, airspeed,
             st.euler_rad[:n, 0], st.euler_rad[:n, 1],
         )  # fmt: skip
-        bus["rc.frames"] = out.frames
-        bus["middle_loop"] = out
-        extra = bus.setdefault("record.extra", {})
+        bus[keys.RC_FRAMES] = out.frames
+        bus[keys.MIDDLE_LOOP] = out
+        extra = bus[keys.columns(self.name)] = self._columns
         extra["roll_cmd_rad"] = out.roll_target.copy()
         extra["pitch_cmd_rad"] = out.pitch_target.copy()
         extra["throttle_cmd"] = out.throttle.copy()
@@ -101,7 +113,9 @@ class AircraftLeaderBlock:
 
     name = "leader"
     at_end = True
-    outputs = ("leader",)
+    inputs = (keys.AIRCRAFT,)
+    outputs = (keys.LEADER,)
+    checked = (keys.LEADER,)
 
     def __init__(self, index: int, period_ticks: int, estimator, fdm=None) -> None:
         self.index = index
@@ -111,13 +125,13 @@ class AircraftLeaderBlock:
         self._last_tick = -1
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
-        st = bus["aircraft"]
+        st = bus[keys.AIRCRAFT]
         k = self.index
         if tick != self._last_tick:  # the final sample must not count as another period
             if self.fdm is None:
-                bus["leader"] = self.estimator.update(st.position_m[k], st.velocity_mps[k])
+                bus[keys.LEADER] = self.estimator.update(st.position_m[k], st.velocity_mps[k])
             else:
-                bus["leader"] = self.estimator.update(
+                bus[keys.LEADER] = self.estimator.update(
                     st.position_m[k], st.velocity_mps[k], self.fdm.acceleration_ned()
                 )
             self._last_tick = tick
@@ -129,7 +143,9 @@ class LeaderGuidanceBlock:
 
     name = "leader_guidance"
     at_end = False
-    outputs = ("leader_guidance",)  # (roll, pitch targets (rad), throttle): checked finite
+    inputs = (keys.AIRCRAFT,)
+    outputs = (keys.LEADER_GUIDANCE, keys.RC_FRAMES_LEADER)
+    checked = (keys.LEADER_GUIDANCE,)  # (roll, pitch targets (rad), throttle)
 
     def __init__(self, guidance, index: int, period_ticks: int, params) -> None:
         from testbed.autopilot.rc_override import RcOverrideEncoder
@@ -143,18 +159,18 @@ class LeaderGuidanceBlock:
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
         from testbed.autopilot.fbwa import pitch_pwm, roll_pwm, throttle_pwm
 
-        st = bus["aircraft"]
+        st = bus[keys.AIRCRAFT]
         k = self.index
         roll, pitch, thr = self.guidance.step(
             st.position_m[k], st.velocity_mps[k], float(st.airspeed_mps[k]),
             float(st.euler_rad[k, 1]),
         )  # fmt: skip
         p = self.params
-        bus["leader_guidance"] = targets = (float(roll), float(pitch), float(thr))
+        bus[keys.LEADER_GUIDANCE] = targets = (float(roll), float(pitch), float(thr))
         if not all(math.isfinite(x) for x in targets):
-            bus["rc.frames.leader"] = [None]  # nothing to encode; the loop ends the run
+            bus[keys.RC_FRAMES_LEADER] = [None]  # nothing to encode; the loop ends the run
             return None
         pwm = [round(float(x)) for x in (roll_pwm(roll, p), pitch_pwm(pitch, p),
                                           throttle_pwm(thr, p))]  # fmt: skip
-        bus["rc.frames.leader"] = [self.encoder.encode(*pwm)]
+        bus[keys.RC_FRAMES_LEADER] = [self.encoder.encode(*pwm)]
         return None

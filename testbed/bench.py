@@ -76,7 +76,8 @@ def _build(n: int, duration_s: float):
 
 def raw_rate(n_aircraft: int, duration_s: float) -> float:
     """(a): aircraft-seconds per wall second of bare JSBSim X8s in lockstep."""
-    from testbed.plants.jsbsim_aircraft import JSBSimAircraft, Origin, start_trimmed
+    from testbed.geodesy import Origin
+    from testbed.plants.jsbsim_aircraft import JSBSimAircraft, start_trimmed
 
     origin = Origin(38.05, -84.60, 300.0)
     aircraft = []
@@ -98,6 +99,7 @@ def raw_rate(n_aircraft: int, duration_s: float) -> float:
 
 def loop_rate(n: int, duration_s: float, record: bool) -> float:
     """(b) or (c): aircraft-seconds per wall second of the full loop (n followers + leader)."""
+    from testbed.assembly.telemetry import run_info
     from testbed.runner import make_simulation
     from testbed.telemetry.session import TelemetryOptions, TelemetrySession
 
@@ -106,7 +108,7 @@ def loop_rate(n: int, duration_s: float, record: bool) -> float:
     session = None
     if record:
         options = TelemetryOptions(rrd=tmp / "bench.rrd", tlog=False)
-        session = TelemetrySession(options, built, None)
+        session = TelemetrySession(options, run_info(built), None)
         session.attach(sim, rec, f"bench-{n}")
     t0 = time.perf_counter()
     result = sim.run()

@@ -1,18 +1,8 @@
-"""The blocks of a unicycle run, wired through the bus by :mod:`testbed.sim`.
+"""The blocks of a unicycle run, wired through the bus by :mod:`testbed.sim` (entries in
+:mod:`testbed.bus`).
 
-Bus keys (all arrays resolved in E unless said otherwise):
-
-========================  ===================================================================
-``agents``                :class:`AgentStates`, the true states (published by the plant)
-``leader``                tuple (q_g, q_g_dot, q_g_ddot, R_g, R_g_dot, R_g_ddot), the truth
-``sensed.agents``         what each agent knows of itself (ideal sensing: the truth)
-``sensed.neighbours``     :class:`NeighbourData`, per directed edge
-``sensed.leader``         :class:`LeaderSignals`, per agent
-``law``                   :class:`LawOutput`, held between control steps
-``command``               tuple (u (n,), Omega (n, m, m)), held by the plant
-========================  ===================================================================
-
-The sensing block is the seam where GPS noise and the packet network will sit; here it is ideal.
+The ideal sensing block is the seam where GPS noise and the packet network sit
+(:mod:`testbed.sensing_blocks` replaces it when the scenario has an environment).
 """
 
 from __future__ import annotations
@@ -20,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from testbed import bus as keys
 from testbed.arrays import row_norms
 from testbed.formation import (
     AgentStates,
@@ -38,18 +29,23 @@ Array = NDArray[np.float64]
 class UnicyclePlantBlock:
     """Adapts :class:`UnicyclePlant` to the loop: publish states, advance under held commands."""
 
+    inputs = (keys.COMMAND,)
+    outputs = (keys.AGENTS,)
+
     def __init__(self, plant: UnicyclePlant) -> None:
         self.plant = plant
 
     def publish(self, t: float, bus: Bus) -> str | None:
         st = self.plant.state
-        bus["agents"] = AgentStates(q=st.q, q_dot=self.plant.q_dot, s=st.s, R=st.R, v=self.plant.v)
+        bus[keys.AGENTS] = AgentStates(
+            q=st.q, q_dot=self.plant.q_dot, s=st.s, R=st.R, v=self.plant.v
+        )
         if not (np.isfinite(st.q).all() and np.isfinite(st.s).all()):
             return "diverged"
         return None
 
     def advance(self, dt: float, steps: int, bus: Bus) -> tuple[int, str | None]:
-        u, Omega = bus["command"]
+        u, Omega = bus[keys.COMMAND]
         self.plant.advance(dt, steps, u, Omega)
         return steps, None  # a non-finite state is caught when it is next published
 
@@ -59,14 +55,16 @@ class VirtualLeaderBlock:
 
     name = "leader"
     at_end = True
-    outputs = ("leader",)
+    inputs = ()
+    outputs = (keys.LEADER,)
+    checked = (keys.LEADER,)
 
     def __init__(self, leader: VirtualLeader, period_ticks: int) -> None:
         self.leader = leader
         self.period_ticks = period_ticks
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
-        bus["leader"] = self.leader.sample(t).at(0)
+        bus[keys.LEADER] = self.leader.sample(t).at(0)
         return None
 
 
@@ -75,17 +73,19 @@ class IdealSensingBlock:
 
     name = "sensing"
     at_end = False
-    outputs = ("sensed.agents", "sensed.neighbours", "sensed.leader")
+    inputs = (keys.AGENTS, keys.LEADER)
+    outputs = (keys.SENSED_AGENTS, keys.SENSED_NEIGHBOURS, keys.SENSED_LEADER)
+    checked = outputs
 
     def __init__(self, graph: Graph, period_ticks: int) -> None:
         self.graph = graph
         self.period_ticks = period_ticks
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
-        states: AgentStates = bus["agents"]
-        bus["sensed.agents"] = states
-        bus["sensed.neighbours"] = NeighbourData.ideal(self.graph, states)
-        bus["sensed.leader"] = LeaderSignals.broadcast(self.graph.n, *bus["leader"])
+        states: AgentStates = bus[keys.AGENTS]
+        bus[keys.SENSED_AGENTS] = states
+        bus[keys.SENSED_NEIGHBOURS] = NeighbourData.ideal(self.graph, states)
+        bus[keys.SENSED_LEADER] = LeaderSignals.broadcast(self.graph.n, *bus[keys.LEADER])
         return None
 
 
@@ -94,8 +94,10 @@ class FormationControlBlock:
 
     name = "control"
     at_end = False
+    inputs = (keys.SENSED_AGENTS, keys.SENSED_NEIGHBOURS, keys.SENSED_LEADER)
+    outputs = (keys.LAW, keys.COMMAND, keys.LAW_SETPOINTS)
     # what the plant and the middle loop use (zeta has NaN rows by design where alpha_i = 0)
-    outputs = ("command", "law.setpoints")
+    checked = (keys.COMMAND, keys.LAW_SETPOINTS)
 
     def __init__(self, law: FormationLaw, period_ticks: int) -> None:
         self.law = law
@@ -103,11 +105,11 @@ class FormationControlBlock:
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
         out = self.law.evaluate(
-            bus["sensed.agents"], bus["sensed.neighbours"], bus["sensed.leader"]
+            bus[keys.SENSED_AGENTS], bus[keys.SENSED_NEIGHBOURS], bus[keys.SENSED_LEADER]
         )
-        bus["law"] = out
-        bus["command"] = (out.u, out.Omega)
-        bus["law.setpoints"] = (out.p_d, out.p_d_dot, out.s_d)
+        bus[keys.LAW] = out
+        bus[keys.COMMAND] = (out.u, out.Omega)
+        bus[keys.LAW_SETPOINTS] = (out.p_d, out.p_d_dot, out.s_d)
         return None  # non-finite outputs: the loop's check of ``outputs`` ends the run
 
 
@@ -115,18 +117,32 @@ class Recorder:
     """Samples the truth and the held law outputs at the control rate and at the end.
 
     With ``keep_series`` False only what the summary needs is kept (error norms and speeds).
+    ``columns``: the ``columns.<block>`` entries (:func:`testbed.bus.columns`) whose per-agent
+    series join the time series, in the order of the blocks that write them.
     """
 
     name = "recorder"
     at_end = True
+    inputs = (keys.AGENTS, keys.LEADER)
+    outputs = ()
 
     def __init__(
-        self, d: Array, period_ticks: int, n_samples: int, physics_hz: float, keep_series: bool
+        self,
+        d: Array,
+        period_ticks: int,
+        n_samples: int,
+        physics_hz: float,
+        keep_series: bool,
+        columns: tuple[str, ...] = (),
     ) -> None:
         self.d = d
         self.period_ticks = period_ticks
         self.physics_hz = physics_hz
         self.keep_series = keep_series
+        self.columns = tuple(columns)
+        self.optional_inputs = (
+            keys.LAW, keys.RECORD_LEADER_EULER, keys.RECORD_EDGE_AGE, *self.columns
+        )  # fmt: skip
         n, m = d.shape
         k = n_samples
         self.count = 0
@@ -137,8 +153,9 @@ class Recorder:
         self.zeta_sq_sum = np.zeros(k)
         self.s = np.zeros((k, n))
         self.s_d = np.zeros((k, n))
-        # Per-agent quantities other blocks put in bus["record.extra"] (name -> (n,) array):
-        # packet ages, estimate errors, wind. Columns appear on first sight (NaN before).
+        # Per-agent quantities other blocks put in their ``columns.<block>`` entries (name ->
+        # (n,) array): packet ages, estimate errors, wind. Columns appear on first sight (NaN
+        # before), in the order first seen.
         self.extra: dict[str, Array] = {}
         if keep_series:
             self.q = np.zeros((k, n, m))
@@ -159,9 +176,9 @@ class Recorder:
             return None
         self._last_tick = tick
         k = self.count
-        states: AgentStates = bus["agents"]
-        q_g, _, _, R_g, _, _ = bus["leader"]
-        law = bus.get("law")
+        states: AgentStates = bus[keys.AGENTS]
+        q_g, _, _, R_g, _, _ = bus[keys.LEADER]
+        law = bus.get(keys.LAW)
         q_des = q_g + self.d @ R_g.T
         zeta = states.q - q_des
         self.t[k] = t
@@ -171,11 +188,12 @@ class Recorder:
         self.s[k] = states.s
         if law is not None:
             self.s_d[k] = law.s_d
-        for name, value in bus.get("record.extra", {}).items():
-            column = self.extra.get(name)
-            if column is None:
-                column = self.extra[name] = np.full((len(self.t), len(self.d)), np.nan)
-            column[k] = value
+        for entry in self.columns:
+            for name, value in bus.get(entry, {}).items():
+                column = self.extra.get(name)
+                if column is None:
+                    column = self.extra[name] = np.full((len(self.t), len(self.d)), np.nan)
+                column[k] = value
         if self.keep_series:
             self.q[k] = states.q
             self.q_des[k] = q_des
@@ -183,10 +201,10 @@ class Recorder:
             self.zeta_g[k] = zeta @ R_g
             self.q_g[k] = q_g
             self.R_g[k] = R_g
-            euler = bus.get("record.leader_euler")
+            euler = bus.get(keys.RECORD_LEADER_EULER)
             if euler is not None:
                 self.leader_euler[k] = euler
-            ages = bus.get("record.edge_age")
+            ages = bus.get(keys.RECORD_EDGE_AGE)
             if ages is not None:
                 if self.edge_age is None:
                     self.edge_age = np.full((len(self.t), len(ages)), np.nan)

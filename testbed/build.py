@@ -15,6 +15,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from testbed.assembly.registry import plant_kind
 from testbed.environment.turbulence import (
     LEVELS,
     MilSpecParams,
@@ -148,12 +149,13 @@ def build(scenario: Scenario, source: str, node: yaml.Node | None = None) -> Bui
     warnings: list[str] = []
     env = scenario.environment
     unused = [k for k in ("wind", "airspeed") if getattr(env, k) is not None]
-    if unused and scenario.plant == "unicycle":
+    air = plant_kind(scenario.plant).aircraft
+    if unused and not air:
         warnings.append(
             f"environment.{' and environment.'.join(unused)} ignored: the unicycle plant has no "
             "air (its speed is the law's speed model)"
         )
-    if scenario.leader.kind == "aircraft" and scenario.plant == "unicycle":
+    if scenario.leader.kind == "aircraft" and not air:
         warnings.append(
             "leader.kind is aircraft but the plant is unicycle: the leader flies its path as a "
             "virtual leader (analytic motion)"

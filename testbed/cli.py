@@ -8,16 +8,14 @@ from __future__ import annotations
 
 import argparse
 import os
-import shutil
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 from testbed import __version__
 from testbed.build import load_and_build
 from testbed.errors import ScenarioError
 from testbed.scenario import DEFAULT_SCENARIO, resolve_scenario_path
-from testbed.telemetry.session import TelemetryOptions, TelemetrySession, parse_udp
+from testbed.telemetry.session import TelemetryOptions, parse_udp
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -153,7 +151,8 @@ def _default_out(name: str) -> Path:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from testbed.runner import run_built, write_run_dir
+    """``testbed run``: one scenario into its run directory (:func:`testbed.run_dir.run_to_dir`)."""
+    from testbed.run_dir import out_dir_problem, run_to_dir
 
     try:
         built = load_and_build(args.scenario, args.overrides, args.seed, args.duration)
@@ -163,7 +162,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     source = str(resolve_scenario_path(args.scenario))
     _warn(built.warnings, source)
     out_dir = args.out or _default_out(built.scenario.name)
-    problem = _out_dir_problem(out_dir, args.force)
+    problem = out_dir_problem(out_dir, args.force)
     if problem:
         print(f"error: --out {out_dir}: {problem}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -172,25 +171,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    staging = out_dir.parent / f".{out_dir.name}.staging-{os.getpid()}"
-    if staging.exists():
-        shutil.rmtree(staging)
-    staging.mkdir(parents=True)
-    if options.rrd is None and not args.no_rrd:
-        options = replace(options, rrd=staging / "recording.rrd")
-    session = TelemetrySession(options, built, staging / "tlog")
-    try:
-        out = run_built(built, keep_series=True,
-                        progress=not args.quiet and sys.stderr.isatty(),
-                        telemetry=session, run_name=str(out_dir))  # fmt: skip
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    write_run_dir(built, out, out_dir, force=args.force, staged=staging)
-    _warn(session.warnings, source)
+    summary = run_to_dir(
+        built, out_dir, options, force=args.force,
+        progress=not args.quiet and sys.stderr.isatty(),
+        rrd_in_run_dir=options.rrd is None and not args.no_rrd, run_name=str(out_dir),
+        warn=lambda message: _warn([message], source),
+    )  # fmt: skip
     if not args.quiet:
-        _print_summary(out.summary, out_dir)
-    return EXIT_OK if out.summary["status"] == "completed" else EXIT_FAILED
+        _print_summary(summary, out_dir)
+    return EXIT_OK if summary["status"] == "completed" else EXIT_FAILED
 
 
 def _telemetry_options(args: argparse.Namespace, out_dir: Path) -> TelemetryOptions:
@@ -316,26 +305,6 @@ def cmd_plot(args: argparse.Namespace) -> int:
     for path in paths:
         print(path)
     return EXIT_OK
-
-
-def _out_dir_problem(out_dir: Path, force: bool) -> str | None:
-    """Why ``out_dir`` cannot receive a run (checked before running, so no work is lost)."""
-    if out_dir.exists():
-        if not out_dir.is_dir():
-            return "exists and is not a directory"
-        if not force:
-            return "the run directory exists; use --force to replace it"
-        here = Path.cwd().resolve()
-        target = out_dir.resolve()
-        if target == here or target in here.parents:
-            return "--force will not replace the current directory or one above it"
-        if any(out_dir.iterdir()) and not (out_dir / "summary.json").is_file():
-            return "--force replaces only a run directory (one with summary.json); this is not one"
-    try:
-        out_dir.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        return f"cannot create its parent directory: {exc.strerror or exc}"
-    return None
 
 
 def _fmt(value: object, spec: str) -> str:

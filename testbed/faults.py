@@ -22,6 +22,12 @@ control tick at or after start_s and ends at the first one at or after end_s. Wh
                     loop's finite check ends the run ``diverged`` on that tick
 ==================  ============================================================================
 
+Every kind is one row of :data:`FAULT_KINDS`: what it needs of the scenario (checked when the
+scenario is read, :func:`check_fault`) and which model it acts on (the handle the assembly hands
+to :class:`FaultBlock`, or the wind model and the block wrapper the assembly builds). Adding a
+kind is a spec model in :mod:`testbed.scenario`, a row here and, if it acts on something new, its
+branch in :meth:`FaultBlock.step`.
+
 Random streams are untouched by a fault: receivers in an outage and links in a blackout draw as
 usual, so a run's noise after a fault is the noise of the same run without it.
 
@@ -40,12 +46,70 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from testbed.sim import Bus, nan_like
+from testbed.metrics import agent_metrics
+from testbed.sim import Bus, Report, nan_like
 
 Array = NDArray[np.float64]
 
-RADIO_KINDS = ("link_blackout", "leader_link_loss", "agent_silent", "agent_lost")
-AIRCRAFT_KINDS = ("elevon_stuck", "motor_failure", "agent_lost")
+
+@dataclass(frozen=True)
+class FaultKind:
+    """One fault kind: the models it acts on and what it needs of the scenario.
+
+    ``acts_on``: the handles of :class:`FaultBlock` it switches (``gps.receiver``, ``network``,
+    ``fleet``), or ``wind`` (a gust, built into the wind model) or ``block`` (``nan``, a wrapper
+    of the named block). ``needs``: ``jsbsim`` (aircraft), ``wind``, ``gps`` or ``network``
+    sections. ``lasting``: True when the fault lasts for good (no ``end_s``), False when it
+    needs an ``end_s``, None when either works."""
+
+    acts_on: tuple[str, ...]
+    needs: tuple[str, ...] = ()
+    lasting: bool | None = None
+    silences: bool = False  # its agents stop talking: the summary lists the graph left
+
+
+FAULT_KINDS: dict[str, FaultKind] = {
+    "gps_outage": FaultKind(("gps.receiver",), needs=("gps",)),
+    "link_blackout": FaultKind(("network",), needs=("network",)),
+    "leader_link_loss": FaultKind(("network",), needs=("network",)),
+    "agent_silent": FaultKind(("network",), needs=("network",), silences=True),
+    "agent_lost": FaultKind(
+        ("network", "fleet"), needs=("jsbsim", "network"), lasting=True, silences=True
+    ),
+    "elevon_stuck": FaultKind(("fleet",), needs=("jsbsim",)),
+    "motor_failure": FaultKind(("fleet",), needs=("jsbsim",)),
+    "gust": FaultKind(("wind",), needs=("jsbsim", "wind"), lasting=False),
+    "nan": FaultKind(("block",)),
+}
+"""Every fault kind (the scenario's ``faults[].kind``)."""
+
+RADIO_KINDS = tuple(k for k, v in FAULT_KINDS.items() if "network" in v.acts_on)
+AIRCRAFT_KINDS = tuple(k for k, v in FAULT_KINDS.items() if "fleet" in v.acts_on)
+_SWITCHED = tuple(
+    k for k, v in FAULT_KINDS.items() if set(v.acts_on) & {"gps.receiver", "network", "fleet"}
+)
+_NEEDS_TEXT = {
+    "jsbsim": "{kind} needs plant jsbsim",
+    "wind": "a {kind} acts on the wind: add an environment.wind section",
+    "gps": "{kind} needs an environment.gps section",
+    "network": "{kind} acts on the radio links, which ideal sensing does not have: add an "
+    "environment.network section",
+}
+
+
+def fault_problems(kind: str, has: set[str], lasting: bool) -> list[tuple[str, str]]:
+    """What a fault of ``kind`` lacks: (field, message) pairs, given what the scenario ``has``
+    (``jsbsim``, ``wind``, ``gps``, ``network``) and whether the fault is ``lasting`` (no end_s).
+    The field is ``kind`` or ``end_s``."""
+    spec = FAULT_KINDS[kind]
+    out: list[tuple[str, str]] = []
+    if spec.lasting is True and not lasting:
+        out.append(("end_s", "an agent lost is lost for good: leave end_s out"))
+    if spec.lasting is False and lasting:
+        out.append(("end_s", f"a {kind} needs end_s (the 1-cosine spans the window)"))
+    out.extend(("kind", _NEEDS_TEXT[need].format(kind=kind)) for need in spec.needs
+               if need not in has)  # fmt: skip
+    return out
 
 
 @dataclass(frozen=True)
@@ -106,6 +170,9 @@ class FaultBlock:
 
     name = "faults"
     at_end = False
+    inputs = ()
+    outputs = ()
+    handles = ("gps.receiver", "network", "fleet")
 
     def __init__(
         self,
@@ -116,18 +183,22 @@ class FaultBlock:
         receiver=None,
         network=None,
         fleet=None,
+        scenario: Any = None,
+        speed_limits: tuple[Array, Array] | None = None,
     ) -> None:
         """``receiver`` (GpsReceiver), ``network`` (Network) and ``fleet`` (AircraftFleet) are
-        the parts the faults act on; each is needed only by the kinds that use it."""
+        the handles the faults act on; each is needed only by the kinds that use it.
+        ``scenario`` and ``speed_limits`` ((n,) low and high, m/s) are for :meth:`report`."""
+        self.scenario = scenario
+        self.speed_limits = speed_limits
         self.period_ticks = period_ticks
         self.physics_hz = physics_hz
         self.ids = list(ids)
         self.receiver = receiver
         self.network = network
         self.fleet = fleet
-        kinds = ("gps_outage", *RADIO_KINDS, "elevon_stuck", "motor_failure")
         self.windows = [
-            w for w in windows(faults, physics_hz, period_ticks) if w.spec.kind in kinds
+            w for w in windows(faults, physics_hz, period_ticks) if w.spec.kind in _SWITCHED
         ]
         self._links = network.links if network is not None else []
         self._masks = {
@@ -180,11 +251,28 @@ class FaultBlock:
             self._failures = wanted
         return None
 
+    def report(self, record) -> Report:
+        """``faults``: each fault's window, peak error and recovery (:func:`fault_report`); a
+        lost agent's metrics are those of its flight up to the loss, with ``lost_at_s``."""
+        sc = self.scenario
+        agents: dict[int, dict[str, Any]] = {}
+        t = record.t[: record.count]
+        lows, highs = self.speed_limits
+        for i, lost_s in sorted(self.lost_at_s.items()):
+            k = max(1, int(np.searchsorted(t, lost_s + 1e-9)))
+            row = agent_metrics(
+                t[:k], record.zeta_norm[:k, i], record.s[:k, i], float(lows[i]),
+                float(highs[i]), sc.metrics.convergence_threshold_m, sc.metrics.steady_after_s,
+            )  # fmt: skip
+            row["lost_at_s"] = lost_s
+            agents[i] = row
+        return Report("faults", fault_report(sc, record, self), agents)
+
 
 class NanInjector:
-    """Wraps a block: from ``start_tick`` on, its outputs on the bus are replaced by NaN after it
-    fires (a numerical fault of that block). Same name, rate and outputs as the block; code that
-    looks for a block by type looks through ``block``."""
+    """Wraps a block: from ``start_tick`` on, its checked outputs on the bus are replaced by NaN
+    after it fires (a numerical fault of that block). Same name, rate, contract and report as the
+    block."""
 
     def __init__(self, block, start_tick: int) -> None:
         self.block = block
@@ -192,12 +280,18 @@ class NanInjector:
         self.name = block.name
         self.period_ticks = block.period_ticks
         self.at_end = block.at_end
+        self.inputs = tuple(block.inputs)
+        self.optional_inputs = tuple(getattr(block, "optional_inputs", ()))
         self.outputs = tuple(block.outputs)
+        self.checked = tuple(getattr(block, "checked", ()))
+        self.handles = tuple(getattr(block, "handles", ()))
+        if callable(getattr(block, "report", None)):
+            self.report = block.report
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
         stop = self.block.step(tick, t, bus)
         if tick >= self.start_tick:
-            for key in self.outputs:
+            for key in self.checked:
                 if key in bus:
                     bus[key] = nan_like(bus[key])
         return stop

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from testbed.data_files import data_folder
+from testbed.run_dir import load_run
 
 METRICS = ("rms_position_error_m", "rms_position_error_steady_m", "converged_at_s")
 TOLERANCES: dict[str, tuple[float, float]] = {  # metric -> (relative, absolute)
@@ -153,7 +154,10 @@ def run_suite(
 ) -> Outcome:
     """Run every scenario of ``suite`` and compare (or, with ``update``, rewrite baselines).
 
-    Raises ScenarioError (bad scenario or override: nothing runs) or ValueError (empty suite).
+    Each case is compared by what its run directory recorded (:func:`testbed.run_dir.load_run`:
+    the summary, and the scenario's name from the run's ``scenario.yaml``). Raises ScenarioError
+    (bad scenario or override: nothing runs) or ValueError (empty suite, or a run directory
+    whose summary or scenario cannot be read).
     """
     from testbed.batch.executors import LocalExecutor
     from testbed.batch.runner import run_batch
@@ -174,10 +178,12 @@ def run_suite(
         summaries: dict[str, dict[str, Any] | None] = {}
         for spec in specs:
             row = done.get(spec.run_id)
-            path = Path(row["run_dir"]) / "summary.json" if row else None
-            summaries[spec.scenario_name] = (
-                json.loads(path.read_text()) if path is not None and path.exists() else None
-            )
+            run_dir = Path(row["run_dir"]) if row and row.get("run_dir") else None
+            if run_dir is None or not run_dir.is_dir():  # the run raised or its worker died
+                summaries[spec.scenario_name] = None
+                continue
+            summary, scenario = load_run(run_dir)  # what the run recorded, not the suite file
+            summaries[scenario.name] = summary
     rows: list[Row] = []
     updated: list[str] = []
     baselines = Path(baselines)

@@ -13,15 +13,23 @@ north, east, down, metres); ``offset_m`` is d_i in the leader frame B_g (forward
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, create_model
 
+from testbed.assembly.registry import PLANTS, plant_kind
+from testbed.autopilot.fbwa import FBWAParams
 from testbed.data_files import data_folder
+from testbed.environment.network.channel import LinkParams, gilbert_elliott_problem
+from testbed.environment.sensors.airspeed import AirspeedParams
+from testbed.environment.sensors.gps import GpsParams
+from testbed.environment.wind import Shear
 from testbed.errors import ScenarioError
+from testbed.geodesy import Origin
 from testbed.sim import period_in_ticks
 
 # ---------------------------------------------------------------------------------------------
@@ -63,6 +71,18 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
+def _defaults(cls: type) -> dict[str, Any]:
+    """The field defaults of the runtime parameter dataclass ``cls``, by field name.
+
+    Spec models take their defaults from here, so each default is written once, in the runtime
+    type (:class:`testbed.geodesy.Origin`, :class:`testbed.environment.network.LinkParams`, ...);
+    :mod:`testbed.assembly.params` converts a spec to that type.
+    """
+    return {
+        f.name: f.default for f in dataclasses.fields(cls) if f.default is not dataclasses.MISSING
+    }
+
+
 # ---------------------------------------------------------------------------------------------
 # Sections
 
@@ -78,12 +98,17 @@ class Rates(_Model):
     wind: RateHz | None = None
 
 
-class Origin(_Model):
-    """Geodetic origin of the local NED frame E (used by aircraft and telemetry)."""
+_ORIGIN = _defaults(Origin)
 
-    lat_deg: Annotated[float, BeforeValidator(_number), Field(ge=-90, le=90)] = 0.0
-    lon_deg: Annotated[float, BeforeValidator(_number), Field(ge=-180, le=180)] = 0.0
-    alt_m: Annotated[float, BeforeValidator(_number), Field(ge=-500, le=20000)] = 0.0
+
+class OriginSpec(_Model):
+    """Geodetic origin of the local NED frame E (used by aircraft and telemetry): WGS-84
+    latitude and longitude (deg) and altitude above sea level (m), which is also the ground.
+    Becomes a :class:`testbed.geodesy.Origin` (:func:`testbed.assembly.params.origin`)."""
+
+    lat_deg: Annotated[float, BeforeValidator(_number), Field(ge=-90, le=90)] = _ORIGIN["lat_deg"]
+    lon_deg: Annotated[float, BeforeValidator(_number), Field(ge=-180, le=180)] = _ORIGIN["lon_deg"]
+    alt_m: Annotated[float, BeforeValidator(_number), Field(ge=-500, le=20000)] = _ORIGIN["alt_m"]
 
 
 class LinePath(_Model):
@@ -245,14 +270,22 @@ Prob = Annotated[float, BeforeValidator(_number), Field(ge=0, le=1)]
 Sigma = Annotated[float, BeforeValidator(_number), Field(ge=0, le=1e4)]
 
 
-class Shear(_Model):
-    """Wind shear: the steady wind scales with height above ground (power law or log law),
-    equal to ``speed_mps`` at ``reference_height_m``."""
+_SHEAR = _defaults(Shear)
 
-    kind: Literal["power", "log"] = "power"
-    reference_height_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e4)] = 10.0
-    exponent: Annotated[float, BeforeValidator(_number), Field(ge=0, le=1)] = 1 / 7
-    roughness_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=10)] = 0.03
+
+class ShearSpec(_Model):
+    """Wind shear: the steady wind scales with height above ground (power law or log law),
+    equal to ``speed_mps`` at ``reference_height_m``. Defaults and model:
+    :class:`testbed.environment.wind.Shear` (:func:`testbed.assembly.params.shear`)."""
+
+    kind: Literal["power", "log"] = _SHEAR["kind"]
+    reference_height_m: Annotated[float, BeforeValidator(_number), Field(ge=1, le=1e4)] = _SHEAR[
+        "reference_height_m"
+    ]
+    exponent: Annotated[float, BeforeValidator(_number), Field(ge=0, le=1)] = _SHEAR["exponent"]
+    roughness_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=10)] = _SHEAR[
+        "roughness_m"
+    ]
 
 
 class Gust(_Model):
@@ -290,57 +323,94 @@ class Wind(_Model):
 
     speed_mps: Annotated[float, BeforeValidator(_number), Field(ge=0, le=50)] = 0.0
     from_deg: Deg = 0.0
-    shear: Shear | None = None
+    shear: ShearSpec | None = None
     gusts: Annotated[list[Gust], Field(max_length=1000)] = []
     turbulence: Annotated[Turbulence, BeforeValidator(_turbulence_level)] = Turbulence(level="none")
 
 
-class Gps(_Model):
+_GPS = _defaults(GpsParams)
+
+
+class GpsSpec(_Model):
     """GNSS receiver + estimate of every aircraft (followers and leader), at ``rates_hz.gps``
     (5 Hz when not given). Position error: first-order Gauss-Markov (stationary sigma per axis,
-    correlation time) plus white noise; velocity: white. Defaults: a u-blox M8/M9-class receiver
-    (environment facts 4 item 4: 1.3-2.1 m per axis, vertical about twice, tau 60-1100 s, 0.05 m/s,
-    120 ms lag). ``estimator``: ``ins`` (an EKF-like GNSS-aided inertial estimate: truth plus the
-    newest fix's error, no latency lag) or ``gnss`` (the fix dead-reckoned at its own velocity:
-    the velocity lags by the latency); see :class:`testbed.sensing_blocks.StateSource`."""
+    correlation time) plus white noise; velocity: white. Defaults (those of
+    :class:`testbed.environment.sensors.GpsParams`, whose docstring gives their sources): a
+    u-blox M8/M9-class receiver, 1.3-2.1 m per axis, vertical about twice, tau 60-1100 s,
+    0.05 m/s, 120 ms lag. ``white_vertical_sigma_m`` left out is ``GNSS_VERTICAL_RATIO`` (2) x
+    ``white_sigma_m``. ``estimator``: ``ins`` (an EKF-like GNSS-aided inertial estimate: truth
+    plus the newest fix's error, no latency lag) or ``gnss`` (the fix dead-reckoned at its own
+    velocity: the velocity lags by the latency); see :class:`testbed.sensing_blocks.StateSource`.
+    Converted by :func:`testbed.assembly.params.gps_params`."""
 
-    position_sigma_m: Sigma = 1.5
-    vertical_sigma_m: Sigma = 3.0
-    correlation_time_s: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e7)] = 300.0
-    white_sigma_m: Sigma = 0.3
-    velocity_sigma_mps: Sigma = 0.05
-    vertical_velocity_sigma_mps: Sigma = 0.1
-    latency_ms: Annotated[float, BeforeValidator(_number), Field(ge=0, le=10000)] = 120.0
-    common_mode_fraction: Prob = 0.0
+    position_sigma_m: Sigma = _GPS["position_sigma_m"]
+    vertical_sigma_m: Sigma = _GPS["vertical_sigma_m"]
+    correlation_time_s: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e7)] = _GPS[
+        "correlation_time_s"
+    ]
+    white_sigma_m: Sigma = _GPS["white_sigma_m"]
+    white_vertical_sigma_m: Sigma | None = None
+    velocity_sigma_mps: Sigma = _GPS["velocity_sigma_mps"]
+    vertical_velocity_sigma_mps: Sigma = _GPS["vertical_velocity_sigma_mps"]
+    latency_ms: Annotated[float, BeforeValidator(_number), Field(ge=0, le=10000)] = (
+        _GPS["latency_s"] * 1000.0
+    )
+    common_mode_fraction: Prob = _GPS["common_mode_fraction"]
     estimator: Literal["ins", "gnss"] = "ins"
 
 
-class Airspeed(_Model):
-    """Pitot airspeed of each follower: differential-pressure noise and a per-run offset (Pa)."""
-
-    sigma_pa: Sigma = 1.5
-    offset_sigma_pa: Sigma = 1.0
+_AIRSPEED = _defaults(AirspeedParams)
 
 
-class Network(_Model):
+class AirspeedSpec(_Model):
+    """Pitot airspeed of each follower: differential-pressure noise and a per-run offset (Pa).
+    Defaults: :class:`testbed.environment.sensors.AirspeedParams`; converted by
+    :func:`testbed.assembly.params.airspeed_params`."""
+
+    sigma_pa: Sigma = _AIRSPEED["diff_pressure_sigma_pa"]
+    offset_sigma_pa: Sigma = _AIRSPEED["offset_sigma_pa"]
+
+
+_LINK = _defaults(LinkParams)
+
+
+class NetworkSpec(_Model):
     """Every follower and the leader broadcast their estimated state at ``rates_hz.network``
     (10 Hz when not given) as MAVLink v2 frames (GLOBAL_POSITION_INT + ATTITUDE); each directed
     link (graph edges both ways, leader to every follower) delays by ``latency_ms`` plus
-    exponential jitter of mean ``jitter_ms``, loses with probability ``loss`` (Bernoulli, or
-    Gilbert-Elliott bursts of mean length ``burst`` packets), optionally by range. Receivers keep
-    the newest sample per sender; with ``extrapolate`` positions are propagated to now by
-    velocity x age; data older than ``max_age_s`` is dropped (the edge contributes nothing).
-    ``message: exact`` sends full-precision doubles instead of MAVLink (isolates quantisation)."""
+    exponential jitter of mean ``jitter_ms``, loses with probability ``loss`` (Gilbert-Elliott
+    bursts of mean length ``burst`` packets, or Bernoulli with ``burst: null``), optionally by
+    range. Receivers keep the newest sample per sender; with ``extrapolate`` positions are
+    propagated to now by velocity x age; data older than ``max_age_s`` is dropped (the edge
+    contributes nothing). ``message: exact`` sends full-precision doubles instead of MAVLink
+    (isolates quantisation). The link fields' defaults are those of
+    :class:`testbed.environment.network.LinkParams` (an ESP32 WiFi link, whose docstring gives
+    the fit); converted by :func:`testbed.assembly.params.link_params`."""
 
-    latency_ms: Annotated[float, BeforeValidator(_number), Field(ge=0, le=1e5)] = 20.0
-    jitter_ms: Annotated[float, BeforeValidator(_number), Field(ge=0, le=1e5)] = 5.0
-    jitter: Literal["exponential", "uniform"] = "exponential"
-    loss: Prob = 0.0
-    burst: Annotated[float, BeforeValidator(_number), Field(ge=1, le=1e6)] | None = None
-    range_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e7)] | None = None
-    pdr_range_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e7)] | None = None
-    reorder: bool = False
-    duplicate: Prob = 0.0
+    latency_ms: Annotated[float, BeforeValidator(_number), Field(ge=0, le=1e5)] = _LINK[
+        "latency_ms"
+    ]
+    jitter_ms: Annotated[float, BeforeValidator(_number), Field(ge=0, le=1e5)] = _LINK["jitter_ms"]
+    jitter: Literal["exponential", "uniform"] = _LINK["jitter_dist"]
+    loss: Prob = _LINK["loss"]
+    burst: Annotated[float, BeforeValidator(_number), Field(ge=1, le=1e6)] | None = _LINK["burst"]
+    range_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e7)] | None = _LINK[
+        "range_m"
+    ]
+    pdr_range_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e7)] | None = _LINK[
+        "pdr_range_m"
+    ]
+    path_loss_exponent: Annotated[float, BeforeValidator(_number), Field(gt=0, le=10)] = _LINK[
+        "path_loss_exponent"
+    ]
+    shadowing_db: Annotated[float, BeforeValidator(_number), Field(gt=0, le=100)] = _LINK[
+        "shadowing_db"
+    ]
+    reorder: bool = _LINK["reorder"]
+    duplicate: Prob = _LINK["duplicate"]
+    duplicate_lag_ticks: Annotated[int, Field(ge=1, le=100000, strict=True)] = _LINK[
+        "duplicate_lag_ticks"
+    ]
     extrapolate: bool = True
     max_age_s: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)] = 2.0
     message: Literal["mavlink", "exact"] = "mavlink"
@@ -363,15 +433,67 @@ class Environment(_Model):
     """Wind, sensing and links; a section left out is ideal."""
 
     wind: Wind | None = None
-    gps: Gps | None = None
-    airspeed: Airspeed | None = None
-    network: Network | None = None
+    gps: GpsSpec | None = None
+    airspeed: AirspeedSpec | None = None
+    network: NetworkSpec | None = None
     seeds: Seeds = Seeds()
 
     @property
     def ideal_sensing(self) -> bool:
         """True when followers use true states and instant links (no gps, no network)."""
         return self.gps is None and self.network is None and self.airspeed is None
+
+
+# Valid ranges of the FBWA parameters (units in the names; ArduPlane's own ranges where it has
+# them, wider where the stub allows). A parameter missing here is any finite number.
+_FBWA_RANGES: dict[str, dict[str, float]] = {
+    "ROLL_LIMIT_DEG": {"gt": 0, "le": 90},
+    "PTCH_LIM_MAX_DEG": {"gt": 0, "le": 90},
+    "PTCH_LIM_MIN_DEG": {"ge": -90, "lt": 0},
+    "RC_MIN_US": {"ge": 800, "le": 2200},
+    "RC_TRIM_US": {"ge": 800, "le": 2200},
+    "RC_MAX_US": {"ge": 800, "le": 2200},
+    "THR_MIN": {"ge": 0, "le": 100},
+    "THR_MAX": {"ge": 0, "le": 100},
+    "SCALING_SPEED": {"gt": 0, "le": 100},
+    "AIRSPEED_MIN": {"gt": 0, "le": 100},
+    "AIRSPEED_MAX": {"gt": 0, "le": 200},
+    "RLL2SRV_TCONST": {"gt": 0, "le": 10},
+    "RLL2SRV_RMAX": {"ge": 0, "le": 1000},
+    "PTCH2SRV_TCONST": {"gt": 0, "le": 10},
+    "PTCH2SRV_RLL": {"ge": 0, "le": 10},
+    **{
+        f"{axis}_RATE_{gain}": bounds
+        for axis in ("RLL", "PTCH")
+        for gain, bounds in (
+            ("P", {"ge": 0, "le": 100}),
+            ("I", {"ge": 0, "le": 100}),
+            ("D", {"ge": 0, "le": 100}),
+            ("FF", {"ge": 0, "le": 100}),
+            ("IMAX", {"ge": 0, "le": 1}),
+            ("FLTT", {"gt": 0, "le": 1000}),
+            ("FLTD", {"gt": 0, "le": 1000}),
+        )
+    },
+}
+
+FBWAParamsSpec: type[_Model] = create_model(
+    "FBWAParamsSpec",
+    __base__=_Model,
+    __doc__="""The FBWA parameters by their ArduPlane names
+    (:class:`testbed.autopilot.fbwa.FBWAParams`, whose fields and defaults this model is made
+    from); every one optional, unknown names rejected. Converted by
+    :func:`testbed.assembly.params.fbwa_params`.""",
+    **{
+        name: (
+            Annotated[
+                float, BeforeValidator(_number), Field(**_FBWA_RANGES.get(name, {}))  # type: ignore[arg-type]
+            ],
+            default,
+        )
+        for name, default in _defaults(FBWAParams).items()
+    },
+)
 
 
 class Autopilot(_Model):
@@ -382,9 +504,12 @@ class Autopilot(_Model):
     runs the Python reference as a block of the loop. The two agree to round-off given the same
     state; JSBSim's channel sees the attitude and body rates integrated in its own frame, the
     Python block those published before it (1/120 s older), and its updates fall one physics
-    tick later."""
+    tick later. ``params``: the FBWA's parameters (ArduPlane names), each defaulting to
+    :class:`testbed.autopilot.fbwa.FBWAParams`; the same values reach either FBWA, the middle
+    loop's PWM mapping and the leader's guidance."""
 
     fbwa: Literal["jsbsim", "python"] = "jsbsim"
+    params: FBWAParamsSpec = FBWAParamsSpec()  # type: ignore[valid-type]
 
 
 class Metrics(_Model):
@@ -486,17 +611,17 @@ Fault = Annotated[
 
 
 class Scenario(_Model):
-    """A whole scenario. See ``scenarios/*.yaml`` and DESIGN.md for the field contract."""
+    """A whole scenario. Every field, its unit, default and range: docs/scenarios.md."""
 
     name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_.\-]+$", min_length=1, max_length=100)]
     description: str = ""
     seed: Annotated[int, Field(ge=0, le=2**63 - 1, strict=True)] = 1
     duration_s: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)]
-    plant: Literal["unicycle", "jsbsim"]
+    plant: Literal[tuple(PLANTS)]  # type: ignore[valid-type]  # testbed.assembly.registry
     aircraft_dirs: list[str] = []
     dimension: Annotated[int, Field(ge=2, le=64, strict=True)] = 3
     rates_hz: Rates = Rates()
-    origin: Origin = Origin()
+    origin: OriginSpec = OriginSpec()
     leader: Leader
     agents: Annotated[list[Agent], Field(min_length=1, max_length=100000)]
     formation: Formation = Formation()
@@ -707,7 +832,7 @@ def _message(err: dict[str, Any]) -> str:
     kind = err["type"]
     msg = str(err["msg"])
     if kind == "extra_forbidden":
-        return "unknown field (check the spelling; see the scenario reference in DESIGN.md)"
+        return "unknown field (check the spelling; see the scenario reference, docs/scenarios.md)"
     if kind == "missing":
         return "required field is missing"
     if kind == "value_error":
@@ -745,8 +870,9 @@ def line_of(node: yaml.Node | None, loc: tuple[Any, ...]) -> int | None:
 def apply_override(data: dict[str, Any], item: str) -> None:
     """Apply one ``path=value`` override in place. ``value`` is parsed as YAML.
 
-    Path segments are mapping keys, list indices, or agent ids for the ``agents`` list
-    (``agents.uav1.alpha=0``). The last key may be new (a field the file leaves at its default).
+    Path segments are mapping keys, list indices (negative ones count from the end:
+    ``agents.-1.alpha=0``), or agent ids for the ``agents`` list (``agents.uav1.alpha=0``); see
+    :func:`list_index`. The last key may be new (a field the file leaves at its default).
     """
     if "=" not in item:
         raise ScenarioError("--set", item, "expected PATH=VALUE, e.g. duration_s=60")
@@ -766,7 +892,7 @@ def apply_override(data: dict[str, Any], item: str) -> None:
         last = k == len(parts) - 1
         where = ".".join(parts[: k + 1])
         if isinstance(target, list):
-            index = _list_index(target, part)
+            index = list_index(target, part)
             if index is None:
                 raise ScenarioError("--set", where, f"no list entry '{part}' (index or agent id)")
             if last:
@@ -785,10 +911,19 @@ def apply_override(data: dict[str, Any], item: str) -> None:
             raise ScenarioError("--set", where, "cannot descend into a scalar value")
 
 
-def _list_index(items: list[Any], part: str) -> int | None:
-    if part.lstrip("-").isdigit():
+def list_index(items: list[Any], part: str) -> int | None:
+    """The entry of ``items`` that one path segment of an override names, as an index >= 0.
+
+    A segment of ASCII digits with an optional leading ``-`` is an index, negative ones counting
+    from the end as in Python (``agents.-1`` is the last agent); it is returned in ``0 ..
+    len - 1``, the form error locations use (``agents[2]``). Any other segment is an ``id``
+    (``agents.uav1``): the first mapping entry with that id. None when nothing matches (an index
+    out of range, an unknown id). Used by :func:`apply_override` and the sweep paths of
+    :mod:`testbed.batch.sweep`, so both read a path alike.
+    """
+    if part.isascii() and part.removeprefix("-").isdigit():
         index = int(part)
-        return index if -len(items) <= index < len(items) else None
+        return index % len(items) if -len(items) <= index < len(items) else None
     for i, entry in enumerate(items):
         if isinstance(entry, dict) and entry.get("id") == part:
             return i
@@ -807,11 +942,12 @@ def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None)
 
     m = scenario.dimension
     rates = scenario.rates_hz
-    if scenario.plant == "jsbsim" and m != 3:
-        fail(("dimension",), f"plant jsbsim flies in 3 dimensions, got {m}")
+    kind = plant_kind(scenario.plant)
+    if kind.dimension is not None and m != kind.dimension:
+        fail(("dimension",), f"plant {kind.name} flies in {kind.dimension} dimensions, got {m}")
     for name in ("control", "autopilot", "gps", "network", "wind"):
         rate = getattr(rates, name)
-        if name == "autopilot" and scenario.plant == "jsbsim":
+        if name == "autopilot" and kind.aircraft:
             rate = scenario.autopilot_hz  # the default rate is checked like a given one
         if name == "gps" and scenario.environment.gps is not None:
             rate = scenario.gps_hz
@@ -901,34 +1037,49 @@ def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None)
                     "s_i(0) in S_i",
                 )
 
+    fbwa = scenario.autopilot.params
+    for lo, hi in (("RC_MIN_US", "RC_TRIM_US"), ("RC_TRIM_US", "RC_MAX_US"),
+                   ("AIRSPEED_MIN", "AIRSPEED_MAX")):  # fmt: skip
+        if not getattr(fbwa, lo) < getattr(fbwa, hi):
+            fail(("autopilot", "params", hi), f"{getattr(fbwa, hi):g} must exceed {lo} "
+                 f"({getattr(fbwa, lo):g})")  # fmt: skip
+    if fbwa.THR_MIN > fbwa.THR_MAX:
+        fail(("autopilot", "params", "THR_MAX"), f"{fbwa.THR_MAX:g} is below THR_MIN "
+             f"({fbwa.THR_MIN:g})")  # fmt: skip
+
     env = scenario.environment
     for key in ("gps", "network"):
         if getattr(env, key) is not None and m != 3:
             fail(("environment", key), f"models 3-D NED states; dimension is {m}")
     net = env.network
-    if net is not None and net.burst is not None and net.loss > net.burst / (1 + net.burst):
+    problem = None if net is None else gilbert_elliott_problem(net.loss, net.burst)
+    if problem is not None:
+        fail(("environment", "network", "loss"), problem)
+    shear = env.wind.shear if env.wind is not None else None
+    if shear is not None and shear.kind == "log" and shear.reference_height_m <= shear.roughness_m:
         fail(
-            ("environment", "network", "loss"),
-            f"{net.loss:g} cannot have mean bursts of {net.burst:g} packets: a Gilbert-Elliott "
-            f"chain with that burst length loses at most burst/(1 + burst) = "
-            f"{net.burst / (1 + net.burst):.3g}",
+            ("environment", "wind", "shear", "reference_height_m"),
+            f"{shear.reference_height_m:g} m must exceed the roughness length "
+            f"{shear.roughness_m:g} m (the log law is 0 there)",
         )
 
     _check_faults(scenario, fail)
 
 
-# The blocks whose outputs a ``nan`` fault can corrupt, by plant (the names the runner gives them).
-NAN_BLOCKS = {
-    "unicycle": ("leader", "sensing", "control"),
-    "jsbsim": ("leader", "agents", "sensing", "control", "middle_loop", "fbwa"),
-}
+# The blocks whose outputs a ``nan`` fault can corrupt, by plant (the registry's ``nan_blocks``).
+NAN_BLOCKS = {name: kind.nan_blocks for name, kind in PLANTS.items()}
 
 
 def _check_faults(scenario: Scenario, fail: Any) -> None:
     """Fault windows inside the run, known agents, and the models each kind acts on."""
     ids = [a.id for a in scenario.agents]
+    from testbed.faults import fault_problems
+
     env = scenario.environment
-    jsbsim = scenario.plant == "jsbsim"
+    has = {name for name, present in (
+        ("jsbsim", plant_kind(scenario.plant).aircraft), ("wind", env.wind is not None),
+        ("gps", env.gps is not None), ("network", not env.ideal_sensing),
+    ) if present}  # fmt: skip
     for k, f in enumerate(scenario.faults):
         base = ("faults", k)
         if f.start_s >= scenario.duration_s:
@@ -949,23 +1100,11 @@ def _check_faults(scenario: Scenario, fail: Any) -> None:
             edges = {frozenset(e) for e in scenario.formation.edges}
             if frozenset((a, b)) not in edges:
                 fail((*base, "between"), f"{a} and {b} share no edge of formation.edges")
-        if f.kind == "agent_lost" and f.end_s is not None:
-            fail((*base, "end_s"), "an agent lost is lost for good: leave end_s out")
-        if f.kind == "gust" and f.end_s is None:
-            fail((*base, "end_s"), "a gust needs end_s (the 1-cosine spans the window)")
-        if f.kind in ("elevon_stuck", "motor_failure", "agent_lost", "gust") and not jsbsim:
-            fail((*base, "kind"), f"{f.kind} needs plant jsbsim")
-        if f.kind == "gust" and env.wind is None:
-            fail((*base, "kind"), "a gust acts on the wind: add an environment.wind section")
-        if f.kind == "gps_outage" and env.gps is None:
-            fail((*base, "kind"), "gps_outage needs an environment.gps section")
-        radio = ("link_blackout", "leader_link_loss", "agent_silent", "agent_lost")
-        if f.kind in radio and env.ideal_sensing:
-            fail((*base, "kind"), f"{f.kind} acts on the radio links, which ideal sensing does "
-                 "not have: add an environment.network section")  # fmt: skip
+        for key, message in fault_problems(f.kind, has, f.end_s is None):
+            fail((*base, key), message)
         if f.kind == "nan":
             known = NAN_BLOCKS[scenario.plant]
-            if scenario.plant == "jsbsim" and scenario.leader.kind == "aircraft":
+            if plant_kind(scenario.plant).aircraft and scenario.leader.kind == "aircraft":
                 known = (*known, "leader_guidance")
             if f.block not in known:
                 fail((*base, "block"), f"unknown block '{f.block}' (blocks with outputs: "

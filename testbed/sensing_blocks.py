@@ -20,10 +20,12 @@ heard) is replaced by the value that makes its consensus term zero, so the follo
 that edge until data comes back. A follower that has never heard the leader holds its course (its
 p_d is its own velocity); one whose leader data is stale keeps dead-reckoning the last estimate.
 
-Bus keys written: ``estimate`` (positions, velocities (N, 3) of all nodes), ``estimate.airspeed``
-(n,), ``sensed.*``, ``record.extra`` (per follower, for the time series: ``leader_age_s``,
-``neighbour_age_max_s``, ``estimate_error_m``, and the cumulative ``packets_sent_to`` it and
-``packets_received`` by it, duplicates included; their difference is lost or in flight).
+Bus entries written (:mod:`testbed.bus`): ``estimate.airspeed`` (n,), ``sensed.*``,
+``record.edge_age`` and ``columns.sensing`` (per follower, for the time series:
+``leader_age_s``, ``neighbour_age_max_s``, ``estimate_error_m``, and the cumulative
+``packets_sent_to`` it and ``packets_received`` by it, duplicates included; their difference is
+lost or in flight). The GNSS receivers and the network are models shared by the blocks here
+(handles ``gps.receiver`` and ``network``), which faults switch through the same handles.
 """
 
 from __future__ import annotations
@@ -33,13 +35,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from testbed import bus as keys
 from testbed.arrays import row_norms
 from testbed.environment.network import NeighbourTable, Network, StateSample
 from testbed.environment.sensors import AirspeedSensor, GpsReceiver, StateEstimator
 from testbed.formation import AgentStates, Graph, LeaderSignals, NeighbourData
 from testbed.leaders import VirtualLeader
 from testbed.leaders.estimator import LeaderEstimatorBank
-from testbed.sim import Bus
+from testbed.metrics import rms
+from testbed.sim import Bus, Report
 from testbed.so_m import velocity_frames
 
 Array = NDArray[np.float64]
@@ -54,25 +58,28 @@ class NodeTruth:
     """The true position and velocity (E, NED) of every node, read from the bus at time t.
 
     ``leader`` is the virtual leader (sampled at t) or None when the leader is the last aircraft
-    of the fleet. On the unicycle plant the followers' truth is ``agents``; on JSBSim it is the
-    fleet state ``aircraft`` (published on every tick where any block fires, so it is current).
+    of the fleet. ``key`` is the entry that holds the followers' truth: ``agents``
+    (:class:`AgentStates`, the unicycle plant's) or the fleet state ``aircraft`` (JSBSim,
+    published on every tick where any block fires, so it is current).
     """
 
-    def __init__(self, n: int, plant: str, leader: VirtualLeader | None) -> None:
+    def __init__(self, n: int, key: str, leader: VirtualLeader | None) -> None:
+        if key not in (keys.AGENTS, keys.AIRCRAFT):
+            raise ValueError(f"the truth is read from {keys.AGENTS!r} or {keys.AIRCRAFT!r}")
         self.n = n
-        self.plant = plant
+        self.key = key
         self.leader = leader
 
     def read(self, t: float, bus: Bus) -> tuple[Array, Array, Array]:
         """(positions (N, 3) m, velocities (N, 3) m/s, euler (N, 3) rad) of all N = n + 1 nodes."""
         n = self.n
         pos, vel, euler = np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.zeros((n + 1, 3))
-        if self.plant == "jsbsim":
-            st = bus["aircraft"]
+        if self.key == keys.AIRCRAFT:
+            st = bus[keys.AIRCRAFT]
             k = n + 1 if self.leader is None else n  # the aircraft leader flies last
             pos[:k], vel[:k], euler[:k] = st.position_m[:k], st.velocity_mps[:k], st.euler_rad[:k]
         else:
-            agents = bus["agents"]
+            agents = bus[keys.AGENTS]
             pos[:n], vel[:n] = agents.q, agents.q_dot
         if self.leader is not None:
             s = self.leader.sample(t)
@@ -172,10 +179,13 @@ class GpsBlock:
 
     name = "gps"
     at_end = False
+    outputs = ()
+    handles = ("gps.receiver",)
 
     def __init__(self, receiver: GpsReceiver, truth: NodeTruth, physics_hz: float) -> None:
         self.receiver = receiver
         self.truth = truth
+        self.inputs = (truth.key,)
         self.physics_hz = physics_hz
         self.period_ticks = receiver.period_ticks
         self.history: dict[int, tuple[Array, Array]] = {}
@@ -221,10 +231,13 @@ class BroadcastBlock:
 
     name = "broadcast"
     at_end = False
+    outputs = ()
+    handles = ("network",)
 
     def __init__(self, radio: Radio, source: StateSource, period_ticks: int) -> None:
         self.radio = radio
         self.source = source
+        self.inputs = (source.truth.key,)
         self.period_ticks = period_ticks
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
@@ -247,8 +260,8 @@ class EnvironmentSensingBlock:
     """What each follower knows at the control rate, through its receiver and the network."""
 
     name = "sensing"
-    outputs = ("sensed.agents", "sensed.neighbours", "sensed.leader", "estimate.airspeed")
     at_end = False
+    handles = ("network",)
 
     def __init__(
         self,
@@ -279,6 +292,18 @@ class EnvironmentSensingBlock:
         self.use_velocity_frames = use_velocity_frames
         self.origin_alt_m = origin_alt_m
         self.leader_truth = leader_truth  # leader.signals: truth bypasses the network
+        sensed = (keys.SENSED_AGENTS, keys.SENSED_NEIGHBOURS, keys.SENSED_LEADER)
+        own = () if airspeed is None else (keys.ESTIMATE_AIRSPEED,)
+        self.inputs = tuple(dict.fromkeys(
+            (source.truth.key,)
+            + (() if use_velocity_frames else (keys.AGENTS,))
+            + ((keys.LEADER,) if leader_truth else ())
+            + ((keys.AIRCRAFT,) if airspeed is not None else ())
+        ))  # fmt: skip
+        self.optional_inputs = (keys.AGENTS,)
+        self.outputs = (*sensed, *own, keys.RECORD_EDGE_AGE, keys.columns(self.name))
+        self.checked = (*sensed, *own)
+        self._columns: dict[str, Array] = {}
         n = graph.n
         self.n = n
         self.table = NeighbourTable(n, n + 1)
@@ -306,24 +331,25 @@ class EnvironmentSensingBlock:
         if self.use_velocity_frames:  # aircraft: course angles from the velocity (Sec. VI)
             R = velocity_frames(q_dot)
         else:  # unicycle: its attitude is known (an AHRS); only position and velocity are sensed
-            R = bus["agents"].R
-        agents = bus.get("agents")
+            R = bus[keys.AGENTS].R
+        agents = bus.get(keys.AGENTS)
         v = agents.v if agents is not None else np.tile(np.eye(3)[0], (n, 1))
         own = AgentStates(q=q, q_dot=q_dot, s=s, R=R, v=v)
         if self.leader_truth:
-            leader = LeaderSignals.broadcast(n, *bus["leader"])
+            leader = LeaderSignals.broadcast(n, *bus[keys.LEADER])
             self.leader_age = np.zeros(n)
         else:
             leader = self._leader(t, own)
-        bus["sensed.agents"] = own
-        bus["sensed.leader"] = leader
-        bus["sensed.neighbours"] = self._neighbours(t, own, leader)
+        bus[keys.SENSED_AGENTS] = own
+        bus[keys.SENSED_LEADER] = leader
+        bus[keys.SENSED_NEIGHBOURS] = self._neighbours(t, own, leader)
         if self.airspeed is not None:
-            st = bus["aircraft"]
+            st = bus[keys.AIRCRAFT]
             alt = self.origin_alt_m - st.position_m[:n, 2]
-            bus["estimate.airspeed"] = self.airspeed.measure(st.airspeed_mps[:n], isa_density(alt))
-        bus["record.edge_age"] = self.edge_age
-        extra = bus.setdefault("record.extra", {})
+            airspeed = self.airspeed.measure(st.airspeed_mps[:n], isa_density(alt))
+            bus[keys.ESTIMATE_AIRSPEED] = airspeed
+        bus[keys.RECORD_EDGE_AGE] = self.edge_age
+        extra = bus[keys.columns(self.name)] = self._columns
         extra["leader_age_s"] = self.leader_age.copy()
         extra["packets_received"] = self.received[:n].astype(float)
         extra["packets_sent_to"] = self._hears @ self.radio.broadcasts
@@ -333,6 +359,44 @@ class EnvironmentSensingBlock:
             extra["neighbour_age_max_s"] = oldest
         extra["estimate_error_m"] = row_norms(q - true_pos[:n])
         return None
+
+    def report(self, record) -> Report:
+        """The summary's packet counts, delays and ages, and estimate errors: per agent
+        ``packets_sent``, ``packets_received``, ``rms_estimate_error_m``, ``leader_age_mean_s``,
+        and the ``network`` section. ``record``: the run's :class:`~testbed.blocks.Recorder`."""
+        k = record.count
+        agents: dict[int, dict] = {}
+        gps = record.extra.get("estimate_error_m")
+        age = record.extra.get("leader_age_s")
+        for i in range(self.n):
+            row: dict = {
+                "packets_sent": int(self.radio.broadcasts[i]),
+                "packets_received": int(self.received[i]),
+            }
+            if gps is not None and k:
+                row["rms_estimate_error_m"] = float(rms(gps[:k, i]))
+            if age is not None and k:
+                finite = age[:k, i][np.isfinite(age[:k, i])]
+                row["leader_age_mean_s"] = float(finite.mean()) if len(finite) else None
+            agents[i] = row
+        stats = self.radio.network.stats()
+        delays = np.concatenate([st.delays_s for st in stats]) if stats else np.zeros(0)
+        sent = sum(st.sent for st in stats)
+        delivered = sum(st.delivered for st in stats)
+        lost = sum(st.lost for st in stats)
+        network = {
+            "links": len(stats),
+            "packets_broadcast": int(self.radio.broadcasts.sum()),
+            "link_packets_sent": sent,
+            "link_packets_delivered": delivered,
+            "link_packets_lost": lost,
+            "loss_fraction": lost / (lost + delivered) if lost + delivered else None,
+            "duplicates": sum(st.duplicated for st in stats),
+            "delay_mean_ms": float(1000 * delays.mean()) if len(delays) else None,
+            "delay_p95_ms": float(1000 * np.quantile(delays, 0.95)) if len(delays) else None,
+            "stale_dropped": self.table.counters.stale,
+        }
+        return Report("network", network, agents)
 
     def _leader(self, t: float, own: AgentStates) -> LeaderSignals:
         n, bank = self.n, self.leader_bank

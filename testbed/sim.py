@@ -6,8 +6,20 @@ of ticks, checked when built), so a block at rate r fires exactly duration * r t
 t = 0, 1/r, ..., duration - 1/r; its outputs are held on the bus until it fires again. Blocks with
 ``at_end`` fire once more at t = duration (recorders sample the final state).
 
-Numerical faults: a block may name the bus keys it writes in ``outputs``; after every step the
-loop checks them (arrays, numbers, tuples, lists and dataclasses of them, recursively) and ends
+The block contract (checked by :func:`check_wiring` when a simulation is built): a block names
+the bus entries (:mod:`testbed.bus`) it reads in ``inputs`` (and ``optional_inputs``, read when
+present) and every entry it writes in ``outputs``; the plant names what ``publish`` writes in
+``outputs`` and what ``advance`` reads in ``inputs``/``optional_inputs``. Every input must be
+written by the plant or by a block earlier in the block list (which fires earlier in the tick, or
+held from an earlier tick); no entry has two writers. A block that acts on a model outside the
+bus (a fault switching a receiver off, the wind writing FDM properties) names that object in
+``handles``: the assembly hands it over, and nothing else reaches into another block. A block
+that contributes to the run's summary does so through its own ``report(record)`` (see
+:class:`Report`); nothing looks blocks up by type after a run. A block with ``sink = True``
+(telemetry) only reads and is left out of the summary's block counts.
+
+Numerical faults: the entries a block lists in ``checked`` (a subset of its outputs) are checked
+after every step (arrays, numbers, tuples, lists and dataclasses of them, recursively) and end
 the run with status ``diverged`` on that very tick when any value is NaN or infinite, naming the
 block in :attr:`RunResult.stopped_by`. Blocks that fire after it in that tick do not run; blocks
 with ``at_end`` (the recorder) still take their final sample, so the data up to that moment are
@@ -34,11 +46,13 @@ Bus = dict[str, Any]
 
 
 class Block(Protocol):
-    """A sampled block: state of its own, inputs and outputs through the bus."""
+    """A sampled block: state of its own, inputs and outputs through the bus (module doc)."""
 
     name: str
     period_ticks: int
     at_end: bool
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
         """Fire at tick (time t, s). Return None, or a run status that ends the run."""
@@ -46,6 +60,9 @@ class Block(Protocol):
 
 class Plant(Protocol):
     """The continuous part, advanced every physics tick."""
+
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
 
     def publish(self, t: float, bus: Bus) -> str | None:
         """Put the state at time t on the bus; return a status (e.g. 'diverged') to stop."""
@@ -112,8 +129,79 @@ def period_in_ticks(physics_hz: float, rate_hz: float) -> int:
     return k
 
 
+@dataclass
+class Report:
+    """What a block (or the plant) adds to the run's summary after the run.
+
+    ``section``: the summary entry it fills (``network``, ``failed``, ``faults``...), whose place in
+    the summary is fixed by the summariser; ``value``: that entry (None: leave it out);
+    ``agents``: per agent index, fields merged into that agent's row, in order."""
+
+    section: str
+    value: Any = None
+    agents: dict[int, dict[str, Any]] = field(default_factory=dict)
+
+
+class WiringError(ValueError):
+    """A block or plant whose declared inputs and outputs do not fit the others'."""
+
+
+def _declared(part: Any, attr: str, who: str, required: bool = True) -> tuple[str, ...]:
+    if not hasattr(part, attr):
+        if required:
+            raise WiringError(f"{who} declares no {attr} (the block contract, testbed.sim)")
+        return ()
+    value = getattr(part, attr)
+    if isinstance(value, str) or not all(isinstance(k, str) for k in value):
+        raise WiringError(f"{who}: {attr} must be a tuple of bus entry names, not {value!r}")
+    return tuple(value)
+
+
+def check_wiring(plant: Plant, blocks: Sequence[Block]) -> dict[str, str]:
+    """Check the block contract over a plant and its blocks in firing order; return the writer
+    of every entry (``"plant"`` or a block name).
+
+    Raises :class:`WiringError` naming the block and the entry when an input is written by nobody
+    (or only by a block that comes later), when two blocks write one entry, when a checked entry
+    is not an output, or when the plant reads an entry no block writes."""
+    writer: dict[str, str] = {}
+    for key in _declared(plant, "outputs", "the plant"):
+        writer[key] = "plant"
+    later: dict[str, str] = {}
+    names = [b.name for b in blocks]
+    for b in blocks:
+        for key in _declared(b, "outputs", f"block {b.name!r}"):
+            later.setdefault(key, b.name)
+    for k, b in enumerate(blocks):
+        who = f"block {b.name!r}"
+        if b.name in names[:k]:
+            raise WiringError(f"two blocks are named {b.name!r}: block names must be unique")
+        outputs = _declared(b, "outputs", who)
+        for key in _declared(b, "inputs", who):
+            if key not in writer:
+                where = (
+                    f"block {later[key]!r} writes it, but runs after {b.name!r}"
+                    if key in later
+                    else "neither the plant nor any block writes it"
+                )
+                raise WiringError(f"{who} reads {key!r}: {where}")
+        for key in outputs:
+            if key in writer:
+                first = writer[key]
+                first = "the plant" if first == "plant" else f"block {first!r}"
+                raise WiringError(f"{first} and {who} both write {key!r}")
+            writer[key] = b.name
+        for key in _declared(b, "checked", who, required=False):
+            if key not in outputs:
+                raise WiringError(f"{who} checks {key!r}, which is not one of its outputs")
+    for key in _declared(plant, "inputs", "the plant"):
+        if key not in writer:
+            raise WiringError(f"the plant reads {key!r}, which no block writes")
+    return writer
+
+
 class Simulation:
-    """Run a plant and blocks in lockstep for n_ticks physics ticks."""
+    """Run a plant and blocks in lockstep for n_ticks physics ticks (wiring checked here)."""
 
     def __init__(
         self, physics_hz: float, n_ticks: int, plant: Plant, blocks: Sequence[Block]
@@ -123,7 +211,20 @@ class Simulation:
         self.n_ticks = int(n_ticks)
         self.plant = plant
         self.blocks = list(blocks)
+        self.writers = check_wiring(plant, self.blocks)
         self.bus: Bus = {}
+
+    def add(self, block: Block) -> None:
+        """Append a block after the others (a sink such as telemetry), checking its wiring."""
+        self.writers = check_wiring(self.plant, [*self.blocks, block])
+        self.blocks.append(block)
+
+    def reports(self, record: Any) -> list[Report]:
+        """The reports of the plant and every block that has ``report(record)`` (after a run),
+        in the order plant, then blocks; ``record`` is the run's recorder."""
+        parts = [self.plant, *self.blocks]
+        out = [p.report(record) for p in parts if callable(getattr(p, "report", None))]
+        return [r for r in out if r is not None]
 
     def run(self, progress: Callable[[int], None] | None = None) -> RunResult:
         """Run to the end or to the first non-None status. ``progress(ticks)`` is called after
@@ -131,7 +232,7 @@ class Simulation:
         counts = {b.name: 0 for b in self.blocks}
         bus, plant, blocks = self.bus, self.plant, self.blocks
         periods = [b.period_ticks for b in blocks]
-        outputs = [tuple(getattr(b, "outputs", ())) for b in blocks]
+        outputs = [tuple(getattr(b, "checked", ())) for b in blocks]
         status = "completed"
         stopped_by: str | None = None
         tick = 0

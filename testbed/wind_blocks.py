@@ -10,8 +10,9 @@ JSBSim's own Dryden turbulence (``model: dryden``) is configured once per aircra
 with its own seed and runs inside the FDM; the block then only reads it back for the record.
 Between firings the wind is held, like every block output.
 
-Frames: NED (E), m/s; JSBSim takes ft/s. ``record.extra`` gets the total wind at each follower
-(``wind_n_mps``, ``wind_e_mps``, ``wind_d_mps``).
+Frames: NED (E), m/s; JSBSim takes ft/s. ``columns.wind`` gets the total wind at each follower
+(``wind_n_mps``, ``wind_e_mps``, ``wind_d_mps``). The FDMs' wind properties are written through
+the handle ``fleet.properties`` (the aircraft the assembly hands over), not the bus.
 """
 
 from __future__ import annotations
@@ -19,12 +20,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from testbed import bus as keys
 from testbed.environment.turbulence import TURB_NED, CoherentTurbulenceField
 from testbed.environment.wind import WindModel
 from testbed.sim import Bus
+from testbed.units import FT
 
 Array = NDArray[np.float64]
-FT = 0.3048  # m per ft
 WIND = ("atmosphere/wind-north-fps", "atmosphere/wind-east-fps", "atmosphere/wind-down-fps")
 GUST = ("atmosphere/gust-north-fps", "atmosphere/gust-east-fps", "atmosphere/gust-down-fps")
 
@@ -34,6 +36,9 @@ class WindBlock:
 
     name = "wind"
     at_end = True  # the record's last sample sees the wind too
+    inputs = (keys.AIRCRAFT,)
+    outputs = (keys.columns("wind"),)
+    handles = ("fleet.properties",)
 
     def __init__(
         self,
@@ -56,9 +61,10 @@ class WindBlock:
                          for p in (*WIND, *GUST)]  # fmt: skip
         self._turb_nodes = [[pm.get_node(p, False) for p in TURB_NED] for pm in managers]
         self._last_tick = -1
+        self._columns: dict[str, Array] = {}
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
-        st = bus["aircraft"]
+        st = bus[keys.AIRCRAFT]
         pos = st.position_m
         # JSBSim takes the steady wind and the gusts apart (it adds them itself)
         steady_only = self.model.steady_at(-pos[:, 2])
@@ -76,6 +82,6 @@ class WindBlock:
                              for nodes in self._turb_nodes])  # fmt: skip
             total = total + turb
         n = self.n
-        extra = bus.setdefault("record.extra", {})
+        extra = bus[keys.columns(self.name)] = self._columns
         extra["wind_n_mps"], extra["wind_e_mps"], extra["wind_d_mps"] = total[:n].T.copy()
         return None

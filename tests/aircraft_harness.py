@@ -8,8 +8,9 @@ import numpy as np
 from testbed.autopilot.fbwa import FBWAParams, pitch_pwm, roll_pwm, throttle_pwm
 from testbed.autopilot.fbwa_block import FBWABlock
 from testbed.autopilot.rc_override import RcOverrideEncoder
+from testbed.geodesy import Origin
 from testbed.plants.aircraft_fleet import AircraftFleet
-from testbed.plants.jsbsim_aircraft import JSBSimAircraft, Origin, start_trimmed
+from testbed.plants.jsbsim_aircraft import JSBSimAircraft, start_trimmed
 from testbed.sim import Simulation
 
 PHYSICS_HZ, FBWA_HZ, STICK_HZ = 120, 60, 10
@@ -30,6 +31,9 @@ class StickBlock:
         self.period_ticks = period_ticks
         self.encoders = [RcOverrideEncoder(target_system=k + 1) for k in range(n)]
         self.log: list[tuple] = []
+
+    inputs = ("aircraft",)
+    outputs = ("rc.frames",)
 
     def step(self, tick, t, bus):
         roll, pitch, thr = self.schedule(t)

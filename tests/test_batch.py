@@ -11,6 +11,7 @@ from testbed.batch.executors import DaskExecutor, LocalExecutor
 from testbed.batch.runner import read_results, run_batch
 from testbed.batch.sweep import expand, load_sweep
 from testbed.cli import main
+from testbed.run_dir import load_run
 
 SWEEP = """\
 grid:
@@ -48,7 +49,10 @@ def test_a_batch_runs_every_point_and_seed(specs, local_two):
     assert {r["swept.environment.network.latency_ms"] for r in rows} == {0, 200}
     assert (out / "results.csv").read_text().count("\n") == 5
     for r in rows:
-        assert (out / "runs" / r["run_id"] / "summary.json").is_file()
+        summary, scenario = load_run(out / "runs" / r["run_id"])  # scenario.yaml recorded
+        assert summary["seed"] == scenario.seed == r["seed"]
+        latency = scenario.environment.network.latency_ms
+        assert latency == r["swept.environment.network.latency_ms"]
 
 
 def test_same_metrics_whatever_the_executor_and_worker_count(specs, local_two, tmp_path):

@@ -10,8 +10,10 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from testbed.assembly.environment import environment_sensing
 from testbed.build import load_and_build
-from testbed.runner import environment_sensing, run_built, write_run_dir
+from testbed.run_dir import write_run_dir
+from testbed.runner import run_built
 from testbed.sensing_blocks import GpsBlock
 
 ZERO = (
@@ -61,7 +63,8 @@ def test_mavlink_messages_cost_only_their_quantisation(tmp_path, ideal):
 
 def test_summary_counts_packets_losses_and_ages(tmp_path):
     duration = 60.0
-    net = "environment={network: {latency_ms: 150, jitter_ms: 0, loss: 0.3}}"  # only a network
+    # only a network, with independent (Bernoulli) loss: the standard error below assumes it
+    net = "environment={network: {latency_ms: 150, jitter_ms: 0, loss: 0.3, burst: null}}"
     table, summary = _run(tmp_path, "lossy", [net], duration)
     nw = summary["network"]
     # 2 followers + the leader broadcast at 10 Hz; 4 directed links (edge both ways, leader to 2)
@@ -89,7 +92,7 @@ def test_summary_counts_packets_losses_and_ages(tmp_path):
 
 def _gps_draws(overrides):
     built = load_and_build("paper_2019_rectangle", overrides, duration_s=10.0)
-    gps = next(b for b in environment_sensing(built, 12) if isinstance(b, GpsBlock))
+    gps = next(b for b in environment_sensing(built, 12)[0] if isinstance(b, GpsBlock))
     rx = gps.receiver
     zero = np.zeros((rx.n_agents, 3))
     for tick in range(0, 10 * rx.period_ticks, rx.period_ticks):

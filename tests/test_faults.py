@@ -212,7 +212,7 @@ def test_losing_agents_can_cut_the_graph(tmp_path, capsys):
     data = yaml.safe_load((shipped_scenarios() / "x8_four_follower_v.yaml").read_text())
     data.update({
         "name": "ring_cut", "duration_s": 160,
-        "environment": {"network": {"latency_ms": 20}},
+        "environment": {"network": {"latency_ms": 20, "jitter_ms": 5}},
         "faults": [{"kind": "agent_lost", "agents": ["uav2", "uav3"], "start_s": 60}],
     })  # fmt: skip
     path = tmp_path / "ring_cut.yaml"

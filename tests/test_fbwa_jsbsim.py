@@ -9,8 +9,11 @@ import pytest
 
 from testbed.autopilot.fbwa import FBWA, FBWAParams
 from testbed.autopilot.fbwa_jsbsim import ENGAGED, PWM, TARGETS, fbwa_system_xml
+from testbed.geodesy import Origin
 from testbed.plants.aircraft_fleet import AircraftFleet
-from testbed.plants.jsbsim_aircraft import JSBSimAircraft, Origin, start_trimmed
+from testbed.plants.jsbsim_aircraft import JSBSimAircraft, start_trimmed
+
+NODES = (ENGAGED, *PWM)  # the FBWA system's engage and PWM properties
 
 ORIGIN = Origin(38.05, -84.60, 300.0)
 
@@ -90,9 +93,9 @@ def test_loading_with_systems_leaves_the_model_alone_and_needs_the_system_everyw
     with_fbwa = _x8((fbwa_system_xml(),))
     plain = _x8()
     assert xml.read_text() == before
-    assert with_fbwa.fbwa_nodes() is not None and plain.fbwa_nodes() is None
+    assert with_fbwa.system_nodes(NODES) is not None and plain.system_nodes(NODES) is None
     with pytest.raises(ValueError, match="every aircraft"):
-        AircraftFleet([with_fbwa, plain])
+        AircraftFleet([with_fbwa, plain], pwm_properties=(ENGAGED, *PWM))
 
 
 @pytest.fixture(scope="module")
@@ -137,4 +140,4 @@ def test_a_model_in_another_encoding_gets_the_system_byte_for_byte(tmp_path):
     (tmp_path / "x8_latin1" / "x8_latin1.xml").write_bytes(text.encode("latin-1"))
     plain = JSBSimAircraft("x8_latin1", search_dirs=(tmp_path,))
     with_fbwa = JSBSimAircraft("x8_latin1", search_dirs=(tmp_path,), systems=(fbwa_system_xml(),))
-    assert plain.fbwa_nodes() is None and with_fbwa.fbwa_nodes() is not None
+    assert plain.system_nodes(NODES) is None and with_fbwa.system_nodes(NODES) is not None

@@ -45,8 +45,11 @@ def test_agent_metrics_counts_limit_violations():
 
 
 class _Counter:
+    inputs = ()
+
     def __init__(self, name, period, at_end=False):
         self.name, self.period_ticks, self.at_end = name, period, at_end
+        self.outputs = (name,)
         self.times: list[float] = []
 
     def step(self, tick, t, bus):
@@ -55,6 +58,8 @@ class _Counter:
 
 
 class _NullPlant:
+    inputs = outputs = ()
+
     def __init__(self, fail_at=None):
         self.t = 0.0
         self.fail_at = fail_at

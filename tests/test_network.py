@@ -23,7 +23,7 @@ from testbed.environment.network import (
     ned_from_geodetic,
 )
 from testbed.environment.network.channel import DRAWS_PER_PACKET
-from testbed.plants.jsbsim_aircraft import Origin
+from testbed.geodesy import Origin
 from testbed.seeds import generators
 
 os.environ.setdefault("MAVLINK20", "1")

@@ -1,8 +1,9 @@
 """``testbed.telemetry.plots``: the figures of a run directory (a 60 s run of the paper scenario).
 
 Every figure is written as a valid, non-trivial PNG, byte-identical from one call to the next;
-the annotations recovered from the series (the offsets d_i, the convergence threshold) match the
-scenario; figures whose columns are absent are skipped; bad run directories give ValueError.
+the annotations (the offsets d_i, the convergence threshold) come from the run's recorded
+``scenario.yaml``; figures whose columns are absent are skipped; bad run directories give
+ValueError.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from testbed.build import load_and_build
-from testbed.runner import run_built, write_run_dir
+from testbed.run_dir import write_run_dir
+from testbed.runner import run_built
 from testbed.telemetry.plots import FIGURES, load_run, make_plots
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -68,10 +70,10 @@ def test_output_is_deterministic(run_dir, plots, tmp_path):
         assert a.read_bytes() == b.read_bytes(), a.name
 
 
-def test_annotations_are_recovered_from_the_series(run_dir):
+def test_annotations_come_from_the_recorded_scenario(run_dir):
     run = load_run(run_dir)
     assert run.ids == ["uav1", "uav2"] and run.m == 3
-    np.testing.assert_allclose(run.offsets, [[-10, 10, 20], [-10, -10, -20]], atol=1e-6)
+    np.testing.assert_array_equal(run.offsets, [[-10, 10, 20], [-10, -10, -20]])
     assert run.threshold_m == 10.0
     assert run.steady_after_s == 60.0
 
@@ -80,6 +82,7 @@ def test_figures_without_their_columns_are_skipped(run_dir, tmp_path):
     bare = tmp_path / "bare"
     bare.mkdir()
     shutil.copy(run_dir / "summary.json", bare / "summary.json")
+    shutil.copy(run_dir / "scenario.yaml", bare / "scenario.yaml")
     table = pq.read_table(run_dir / "timeseries.parquet")
     table = table.drop_columns([c for c in OPTIONAL_COLUMNS if c in table.column_names])
     pq.write_table(table, bare / "timeseries.parquet")
@@ -91,13 +94,16 @@ def test_figures_without_their_columns_are_skipped(run_dir, tmp_path):
 
 def test_missing_timeseries_is_a_value_error(run_dir, tmp_path):
     shutil.copy(run_dir / "summary.json", tmp_path / "summary.json")
+    shutil.copy(run_dir / "scenario.yaml", tmp_path / "scenario.yaml")
     with pytest.raises(ValueError, match=r"timeseries\.parquet is missing") as info:
         make_plots(tmp_path)
     assert str(tmp_path) in str(info.value)
     assert not (tmp_path / "plots").exists()
 
 
-@pytest.mark.parametrize("what", ["directory", "summary", "summary_json", "columns"])
+@pytest.mark.parametrize(
+    "what", ["directory", "summary", "summary_json", "scenario", "scenario_yaml", "columns"]
+)
 def test_bad_run_directories_are_value_errors(run_dir, tmp_path, what):
     target = tmp_path / "run"
     if what != "directory":
@@ -106,6 +112,10 @@ def test_bad_run_directories_are_value_errors(run_dir, tmp_path, what):
         (target / "summary.json").unlink()
     elif what == "summary_json":
         (target / "summary.json").write_text("{not json")
+    elif what == "scenario":
+        (target / "scenario.yaml").unlink()
+    elif what == "scenario_yaml":
+        (target / "scenario.yaml").write_text("agents: 3\n")
     elif what == "columns":
         table = pq.read_table(target / "timeseries.parquet").drop_columns(["zeta_norm_m"])
         pq.write_table(table, target / "timeseries.parquet")
@@ -113,6 +123,8 @@ def test_bad_run_directories_are_value_errors(run_dir, tmp_path, what):
         "directory": "no such directory",
         "summary": r"summary\.json is missing",
         "summary_json": "not a valid summary",
+        "scenario": r"scenario\.yaml is missing \(the run directory was written by a testbed",
+        "scenario_yaml": r"scenario\.yaml:1: .*the run's recorded scenario",
         "columns": "missing columns zeta_norm_m",
     }[what]
     with pytest.raises(ValueError, match=expected) as info:

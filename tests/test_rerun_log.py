@@ -85,6 +85,7 @@ def logged(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("CI", "1")  # Rerun: no analytics
         mp.setenv("RERUN", "on")
+        from testbed.assembly.telemetry import run_info
         from testbed.build import load_and_build
         from testbed.runner import make_simulation
         from testbed.telemetry import rerun_log
@@ -102,9 +103,9 @@ def logged(tmp_path_factory):
                 spawn=False,
                 connect=None,
                 rrd_path=path,
-                recording_id=rerun_log.recording_id_for(built, label),
+                recording_id=rerun_log.recording_id_for(run_info(built), label),
             )
-            log = rerun_log.RerunLogger(stream, built, strict=True, batch_s=batch_s)
+            log = rerun_log.RerunLogger(stream, run_info(built), strict=True, batch_s=batch_s)
             log.log_static()
             for k in range(0, rec.count, PIECE):
                 log.log_samples(rec, k, k + PIECE)

@@ -9,7 +9,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from testbed.build import load_and_build
-from testbed.runner import WALL_CLOCK_FIELDS, run_built, write_run_dir
+from testbed.run_dir import write_run_dir
+from testbed.runner import WALL_CLOCK_FIELDS, run_built
 from testbed.scenario import shipped_scenarios
 
 

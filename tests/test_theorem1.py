@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 from conftest import make_gains, make_graph, random_rotation
 
+from testbed.assembly.unicycle import unicycle_simulation
 from testbed.build import initial_rotation
 from testbed.formation import AgentStates, FormationLaw, LeaderSignals, NeighbourData
 from testbed.formation.law import desired_velocity
 from testbed.leaders import Circle, StraightLine
 from testbed.plants.unicycle import UnicycleState
-from testbed.runner import unicycle_simulation
 
 
 def _errors(law: FormationLaw, states, leader_signals, t: float):

@@ -21,10 +21,11 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink2
 
+from testbed.assembly import params
+from testbed.assembly.telemetry import run_info
 from testbed.build import load_and_build
-from testbed.environment.network.codec import ned_from_geodetic
+from testbed.geodesy import Origin, ned_from_geodetic
 from testbed.plants.aircraft_fleet import FleetState
-from testbed.plants.jsbsim_aircraft import Origin
 from testbed.runner import make_simulation
 from testbed.telemetry.tlog import (
     EPOCH_US,
@@ -88,7 +89,7 @@ def _run(directory: Path) -> Run:
     built = load_and_build("paper_2019_rectangle", [], duration_s=DURATION_S)
     sc = built.scenario
     sim, _ = make_simulation(built)
-    block = tlog_block(built, directory)
+    block = tlog_block(run_info(built), directory)
     control = sc.period_ticks(sc.rates_hz.control)
     assert block.period_ticks == control
     capture = Capture(period_ticks=control)
@@ -96,7 +97,7 @@ def _run(directory: Path) -> Run:
     with block:
         result = sim.run()
     assert result.status == "completed"
-    origin = Origin(sc.origin.lat_deg, sc.origin.lon_deg, sc.origin.alt_m)
+    origin = params.origin(sc.origin)
     paths = [w.path for w in block.writers]
     return Run(paths, origin, capture, block, result.fire_counts, sc.rates_hz.physics)
 

@@ -29,7 +29,9 @@ from testbed.environment import (
     transverse_correlation,
     wind_ned,
 )
-from testbed.plants.jsbsim_aircraft import FT, JSBSimAircraft, Origin, Trim, start_trimmed
+from testbed.geodesy import Origin
+from testbed.plants.jsbsim_aircraft import JSBSimAircraft, Trim, start_trimmed
+from testbed.units import FT
 
 # The paper scenarios: origin 300 m above sea level, the formation 100 m above it at 18 m/s
 # (scenarios/paper_2019_*.yaml), so JSBSim evaluates its turbulence at 400 m ASL.

@@ -11,7 +11,8 @@ from __future__ import annotations
 import pyarrow.parquet as pq
 
 from testbed.build import load_and_build
-from testbed.runner import run_built, write_run_dir
+from testbed.run_dir import write_run_dir
+from testbed.runner import run_built
 
 
 def test_x8_formation_converges_behind_a_virtual_leader():

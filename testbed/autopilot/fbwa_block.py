@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from testbed import bus as keys
 from testbed.autopilot.fbwa import FBWA, FBWAParams
 from testbed.autopilot.rc_override import MalformedFrameError, RcOverrideDecoder
 from testbed.sim import Bus
@@ -67,7 +68,8 @@ class FBWABlock:
 
     name = "fbwa"
     at_end = False
-    outputs = ("surface.commands",)
+    outputs = (keys.SURFACE_COMMANDS, keys.FBWA_TARGETS)
+    checked = (keys.SURFACE_COMMANDS,)
 
     def __init__(
         self,
@@ -76,24 +78,25 @@ class FBWABlock:
         rate_hz: float,
         params: FBWAParams | None = None,
         initial_pwm: tuple[float, float, float] = (1500.0, 1500.0, 1000.0),
-        frame_keys: tuple[str, ...] = ("rc.frames",),
+        frame_keys: tuple[str, ...] = (keys.RC_FRAMES,),
     ) -> None:
         """``frame_keys`` as :class:`RcFrames`."""
         self.period_ticks = period_ticks
+        self.inputs = (*frame_keys, keys.AIRCRAFT)
         self.fbwa = FBWA(n, rate_hz, params)
         self.rc = RcFrames(n, initial_pwm, frame_keys)
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
         self.rc.update(bus)
         pwm = self.rc.pwm
-        st = bus["aircraft"]
+        st = bus[keys.AIRCRAFT]
         out = self.fbwa.step(
             pwm[:, 0], pwm[:, 1], pwm[:, 2],
             st.euler_rad[:, 0], st.euler_rad[:, 1], st.rates_rps[:, 0], st.rates_rps[:, 1],
             st.airspeed_mps,
         )  # fmt: skip
-        bus["surface.commands"] = (out.aileron, out.elevator, out.throttle)
-        bus["fbwa.targets"] = (out.roll_target_rad, out.pitch_target_rad)
+        bus[keys.SURFACE_COMMANDS] = (out.aileron, out.elevator, out.throttle)
+        bus[keys.FBWA_TARGETS] = (out.roll_target_rad, out.pitch_target_rad)
         return None
 
     @property
@@ -110,22 +113,26 @@ class RcInputBlock:
 
     name = "fbwa"  # the autopilot's block, whichever way it runs (faults and counts name it so)
     at_end = False
-    outputs = ("rc.pwm",)
+    outputs = (keys.RC_PWM,)
+    checked = (keys.RC_PWM,)
 
     def __init__(
         self,
         n: int,
         period_ticks: int,
         initial_pwm: tuple[float, float, float] = (1500.0, 1500.0, 1000.0),
-        frame_keys: tuple[str, ...] = ("rc.frames",),
+        frame_keys: tuple[str, ...] = (keys.RC_FRAMES,),
     ) -> None:
         """``frame_keys`` as :class:`RcFrames`."""
         self.period_ticks = period_ticks
+        self.inputs = tuple(frame_keys)
         self.rc = RcFrames(n, initial_pwm, frame_keys)
+        self._written = False
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
-        if self.rc.update(bus) or "rc.pwm" not in bus:
-            bus["rc.pwm"] = self.rc.pwm.copy()
+        if self.rc.update(bus) or not self._written:
+            bus[keys.RC_PWM] = self.rc.pwm.copy()
+            self._written = True
         return None
 
     @property

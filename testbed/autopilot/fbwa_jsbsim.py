@@ -32,13 +32,12 @@ from __future__ import annotations
 import math
 
 from testbed.autopilot.fbwa import GRAVITY_MSS, FBWAParams
+from testbed.units import DEG, FT
 
 PREFIX = "fcs/fbwa/"
 ENGAGED = PREFIX + "engaged"
 PWM = (PREFIX + "roll-pwm", PREFIX + "pitch-pwm", PREFIX + "throttle-pwm")
 TARGETS = (PREFIX + "roll-target-rad", PREFIX + "pitch-target-rad")
-FT = 0.3048  # m per ft
-DEG = 180.0 / math.pi  # deg per rad
 
 
 # -- a small builder for JSBSim <function> expressions -------------------------------------------

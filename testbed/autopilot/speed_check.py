@@ -17,8 +17,9 @@ import numpy as np
 
 from testbed.autopilot.fbwa_block import FBWABlock
 from testbed.autopilot.middle_loop import MiddleLoop, MiddleLoopParams
+from testbed.geodesy import Origin
 from testbed.plants.aircraft_fleet import AircraftFleet
-from testbed.plants.jsbsim_aircraft import JSBSimAircraft, Origin, start_trimmed
+from testbed.plants.jsbsim_aircraft import JSBSimAircraft, start_trimmed
 from testbed.sim import Bus, Simulation
 
 
@@ -52,6 +53,7 @@ def speed_step_pole(
 
     class Step:
         name, at_end, period_ticks = "speed_step", False, 12
+        inputs, outputs = ("aircraft",), ("rc.frames",)
 
         def step(self, tick: int, t: float, bus: Bus) -> None:
             st = bus["aircraft"]

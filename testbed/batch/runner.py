@@ -5,7 +5,8 @@ Layout of the batch directory ``DIR``::
 
     DIR/results.parquet   one row per run (written atomically after every finished run)
     DIR/results.csv       the same table as CSV
-    DIR/runs/<run_id>/    each run's summary.json and timeseries.parquet (and recording.rrd
+    DIR/runs/<run_id>/    each run's directory (testbed.run_dir: summary.json,
+                          timeseries.parquet, scenario.yaml, versions.json; and recording.rrd
                           with --record all, or failed runs' with --record failed)
 
 A row: ``run_id``, ``index``, ``scenario``, ``seed``, the swept values (``swept.<path>``),
@@ -21,7 +22,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,30 +55,23 @@ class Job:
 
 
 def run_job(job: Job) -> dict[str, Any]:
-    """Execute one run in this process (a worker) and write its run directory; returns the
-    summary dictionary. Runs that end badly (crashed, diverged) return normally with their
-    status; exceptions propagate to the executor, which reports them as failed rows."""
+    """Execute one run in this process (a worker) and write its run directory
+    (:func:`testbed.run_dir.run_to_dir`); returns the summary dictionary. Runs that end badly
+    (crashed, diverged) return normally with their status; exceptions propagate to the
+    executor, which reports them as failed rows."""
     os.environ.setdefault("CI", "1")  # no Rerun analytics from batch workers
     from testbed.build import load_and_build
-    from testbed.runner import run_built, write_run_dir
-    from testbed.telemetry.session import TelemetryOptions, TelemetrySession
+    from testbed.run_dir import run_to_dir
+    from testbed.telemetry.session import TelemetryOptions
 
     spec = job.spec
     built = load_and_build(spec.scenario, list(spec.overrides), spec.seed)
-    out_dir = Path(job.run_dir)
-    staging = out_dir.parent / f".{out_dir.name}.staging-{os.getpid()}"
-    shutil.rmtree(staging, ignore_errors=True)
-    staging.mkdir(parents=True)
-    session = None
-    if job.record in ("all", "failed") and built.scenario.dimension == 3:
-        options = TelemetryOptions(rrd=staging / "recording.rrd", tlog=False)
-        session = TelemetrySession(options, built, None)
-    out = run_built(built, keep_series=True, telemetry=session, run_name=spec.run_id)
-    if job.record == "failed" and out.summary["status"] == "completed":
-        shutil.rmtree(staging, ignore_errors=True)
-        staging = None
-    write_run_dir(built, out, out_dir, force=True, staged=staging)
-    return out.summary
+    record = job.record in ("all", "failed") and built.scenario.dimension == 3
+    return run_to_dir(
+        built, Path(job.run_dir), TelemetryOptions(tlog=False) if record else None, force=True,
+        rrd_in_run_dir=record, keep_recordings="failed" if job.record == "failed" else "all",
+        run_name=spec.run_id,
+    )  # fmt: skip
 
 
 def flatten(summary: dict[str, Any]) -> dict[str, Any]:

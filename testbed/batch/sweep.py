@@ -64,6 +64,7 @@ from testbed.scenario import (
     check_fields,
     format_loc,
     line_of,
+    list_index,
     load_yaml,
     resolve_scenario_path,
     shipped_scenarios,
@@ -548,7 +549,7 @@ class _Base:
         loc: list[Any] = []
         for part in path.split("."):
             if isinstance(here, list):
-                index = _list_index(here, part)
+                index = list_index(here, part)
                 if index is None:
                     return format_loc((*loc, part))
                 loc.append(index)
@@ -557,16 +558,6 @@ class _Base:
                 loc.append(part)
                 here = here.get(part) if isinstance(here, dict) else None
         return format_loc(tuple(loc))
-
-
-def _list_index(items: list[Any], part: str) -> int | None:
-    """A list index or agent id, as :func:`testbed.scenario.apply_override` reads it."""
-    if part.lstrip("-").isdigit():
-        index = int(part)
-        return index % len(items) if -len(items) <= index < len(items) else None
-    return next(
-        (i for i, e in enumerate(items) if isinstance(e, dict) and e.get("id") == part), None
-    )
 
 
 def expand(

@@ -41,11 +41,12 @@ import numpy as np
 import scipy.fft
 from numpy.typing import ArrayLike, NDArray
 
+from testbed.units import FT
+
 if TYPE_CHECKING:
     import jsbsim
 
 Array = NDArray[np.float64]
-FT = 0.3048  # m per ft
 
 # Mean wind speed at 20 ft (6 m) AGL, W20, in m/s: light, moderate, severe = 15, 30, 45 kt
 # (MIL-F-8785C; facts §1.3 and recommended defaults §4.1).

@@ -7,19 +7,24 @@ Bus keys: reads ``surface.commands`` (aileron, elevator, throttle arrays (n,), n
 the Python FBWA, or ``rc.pwm`` ((n, 3) roll, pitch, throttle PWM, us) for aircraft flying the
 FBWA system of :mod:`testbed.autopilot.fbwa_jsbsim` (written into the FDMs when the array
 changes; the first one engages the autopilots); publishes ``aircraft`` (:class:`FleetState`,
-arrays over aircraft, SI units, in E and the body frame).
+arrays over aircraft, SI units, in E and the body frame). Faults act on it through the handle
+``fleet`` (:meth:`AircraftFleet.freeze`, ``aircraft[k].set_failure``); its report names the
+aircraft whose FDM ended the run.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from testbed.plants.jsbsim_aircraft import FT, JSBSimAircraft
-from testbed.sim import Bus
+from testbed import bus as keys
+from testbed.plants.jsbsim_aircraft import JSBSimAircraft
+from testbed.sim import Bus, Report
+from testbed.units import FT
 
 Array = NDArray[np.float64]
 
@@ -55,12 +60,26 @@ class AircraftFleet:
     :meth:`JSBSimAircraft.state`, so the states are bit-identical to it).
     """
 
-    def __init__(self, aircraft: list[JSBSimAircraft]) -> None:
+    inputs = ()
+    optional_inputs = (keys.SURFACE_COMMANDS, keys.RC_PWM)
+    outputs = (keys.AIRCRAFT,)
+
+    def __init__(
+        self,
+        aircraft: list[JSBSimAircraft],
+        ids: Sequence[str] | None = None,
+        pwm_properties: Sequence[str] = (),
+    ) -> None:
+        """``ids``: a name per aircraft for the report (default ``aircraft k``);
+        ``pwm_properties``: the (engage, roll, pitch, throttle PWM) properties of an autopilot
+        system flying inside the FDMs, which ``rc.pwm`` is written to (empty: none)."""
         self.aircraft = aircraft
+        self.ids = list(ids) if ids is not None else [f"aircraft {k}" for k in range(len(aircraft))]
         self.failed: tuple[int, str] | None = None
-        self._getters = [a._read[k].get_double_value for a in aircraft for k in _PUBLISH_KEYS]
-        self._setters = [node.set_double_value for a in aircraft for node in a._cmd]
-        fbwa = [a.fbwa_nodes() for a in aircraft]  # (engaged, roll, pitch, throttle PWM) or None
+        self._getters = [a.getter(k) for a in aircraft for k in _PUBLISH_KEYS]
+        self._setters = [s for a in aircraft for s in a.command_setters()]
+        # (engaged, roll, pitch, throttle PWM) nodes, or None
+        fbwa = [a.system_nodes(tuple(pwm_properties)) for a in aircraft]
         self._pwm_setters = [n.set_double_value for nodes in fbwa if nodes for n in nodes[1:]]
         self._engage = [nodes[0].set_double_value for nodes in fbwa if nodes]
         if self._engage and len(self._engage) != len(aircraft):
@@ -83,7 +102,7 @@ class AircraftFleet:
         position[:, 0] = np.radians(raw[:, 0] - self._lat0) * self._m
         position[:, 1] = np.radians(raw[:, 1] - self._lon0) * self._n * self._cos_lat0
         position[:, 2] = self._alt0 - raw[:, 2]
-        bus["aircraft"] = FleetState(
+        bus[keys.AIRCRAFT] = FleetState(
             position_m=position,
             velocity_mps=FT * raw[:, 3:6],
             euler_rad=raw[:, 6:9],
@@ -103,12 +122,12 @@ class AircraftFleet:
         return None if (flying | self.frozen).all() else self._check()
 
     def advance(self, dt: float, steps: int, bus: Bus) -> tuple[int, str | None]:
-        commands = bus.get("surface.commands")
+        commands = bus.get(keys.SURFACE_COMMANDS)
         if commands is not None:
             ail, elev, thr = (np.asarray(c, dtype=float).tolist() for c in commands)
             for k, setter in enumerate(self._setters):  # per aircraft: aileron, elevator, thr
                 setter((ail, elev, thr)[k % 3][k // 3])
-        pwm = bus.get("rc.pwm")
+        pwm = bus.get(keys.RC_PWM)
         if pwm is not None and pwm is not self._last_pwm and self._pwm_setters:
             if self._last_pwm is None:
                 for engage in self._engage:
@@ -141,9 +160,14 @@ class AircraftFleet:
         aircraft still flown."""
         live = [a for a, frozen in zip(self.aircraft, self.frozen, strict=True) if not frozen]
         self._runs = [a.fdm.run for a in live]
-        self._checks = [
-            (a._read["h_agl"].get_double_value, a._read["wow"].get_double_value) for a in live
-        ]
+        self._checks = [(a.getter("h_agl"), a.getter("wow")) for a in live]
+
+    def report(self, record) -> Report | None:
+        """``failed``: the aircraft whose FDM ended the run and how (None when none did)."""
+        if self.failed is None:
+            return None
+        index, status = self.failed
+        return Report("failed", {"aircraft": self.ids[index], "status": status})
 
     def _check(self) -> str | None:
         for k, a in enumerate(self.aircraft):

@@ -19,6 +19,7 @@ import re
 import shutil
 import sys
 import tempfile
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,13 +29,10 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from testbed.data_files import data_folder
+from testbed.geodesy import Origin
+from testbed.units import FT, KG_PER_SLUG, LBF
 
 Array = NDArray[np.float64]
-FT = 0.3048  # m per ft
-KG_PER_SLUG = 14.593902937
-LBF = 4.4482216152605  # N per lbf
-WGS84_A = 6378137.0
-WGS84_E2 = 6.69437999014e-3
 
 # Properties written (commands and initial conditions) and read (state). Checked at load.
 CMD_AILERON = "fcs/aileron-cmd-norm"
@@ -153,29 +151,6 @@ def find_aircraft(name: str, search_dirs: tuple[Path, ...] = ()) -> Path:
             return Path(root)
     known = ", ".join(available_aircraft(search_dirs))
     raise AircraftError(f"unknown aircraft '{name}' (available: {known})")
-
-
-@dataclass(frozen=True)
-class Origin:
-    """Geodetic origin of E: latitude, longitude (deg) and altitude above sea level (m)."""
-
-    lat_deg: float = 0.0
-    lon_deg: float = 0.0
-    alt_m: float = 0.0
-
-    def radii(self) -> tuple[float, float]:
-        """Meridian and prime-vertical radii of curvature at the origin (m)."""
-        s2 = math.sin(math.radians(self.lat_deg)) ** 2
-        n = WGS84_A / math.sqrt(1 - WGS84_E2 * s2)
-        m = WGS84_A * (1 - WGS84_E2) / (1 - WGS84_E2 * s2) ** 1.5
-        return m, n
-
-    def to_geodetic(self, ned_m: Array) -> tuple[float, float, float]:
-        """NED position (m) in E -> latitude, longitude (deg), altitude (m)."""
-        m, n = self.radii()
-        lat = self.lat_deg + math.degrees(ned_m[0] / m)
-        lon = self.lon_deg + math.degrees(ned_m[1] / (n * math.cos(math.radians(self.lat_deg))))
-        return lat, lon, self.alt_m - ned_m[2]
 
 
 def _with_systems(root: Path, name: str, systems: tuple[str, ...], tmp: Path) -> Path:
@@ -334,15 +309,21 @@ class JSBSimAircraft:
         """One physics step of dt."""
         return self.fdm.run()
 
-    def fbwa_nodes(self) -> tuple | None:
-        """The property nodes (engaged, roll PWM, pitch PWM, throttle PWM) of the FBWA system
-        when this aircraft was loaded with it (:mod:`testbed.autopilot.fbwa_jsbsim`), else None."""
-        from testbed.autopilot.fbwa_jsbsim import ENGAGED, PWM
-
+    def system_nodes(self, names: Sequence[str]) -> tuple | None:
+        """The property nodes of ``names`` when the model has the first of them (a system it was
+        loaded with, such as the FBWA of :mod:`testbed.autopilot.fbwa_jsbsim`), else None."""
         pm = self.fdm.get_property_manager()
-        if not pm.hasNode(ENGAGED):
+        if not names or not pm.hasNode(names[0]):
             return None
-        return tuple(pm.get_node(name, False) for name in (ENGAGED, *PWM))
+        return tuple(pm.get_node(name, False) for name in names)
+
+    def getter(self, key: str) -> Callable[[], float]:
+        """The bound reader of a READ property by its short key (raw JSBSim units)."""
+        return self._read[key].get_double_value
+
+    def command_setters(self) -> list[Callable[[float], None]]:
+        """Bound writers of the aileron, elevator and throttle commands (as :meth:`command`)."""
+        return [node.set_double_value for node in self._cmd]
 
     def set_failure(self, failure: str, on: bool) -> None:
         """Switch a failure on or off through JSBSim's actuator malfunction properties:
@@ -366,16 +347,8 @@ class JSBSimAircraft:
         """Position and velocity in E, Euler angles, body rates, airspeed, alpha, beta (SI)."""
         r = self._read
         lat, lon = r["lat"].get_double_value(), r["lon"].get_double_value()
-        m, n = self.origin.radii()
-        north = math.radians(lat - self.origin.lat_deg) * m
-        east = (
-            math.radians(lon - self.origin.lon_deg)
-            * n
-            * math.cos(math.radians(self.origin.lat_deg))
-        )
-        down = self.origin.alt_m - r["h"].get_double_value()
         return AircraftState(
-            position_m=np.array([north, east, down]),
+            position_m=self.origin.to_ned(lat, lon, r["h"].get_double_value()),
             velocity_mps=FT * np.array([r[k].get_double_value() for k in ("vn", "ve", "vd")]),
             euler_rad=np.array([r[k].get_double_value() for k in ("phi", "theta", "psi")]),
             rates_rps=np.array([r[k].get_double_value() for k in ("p", "q", "r")]),

@@ -20,8 +20,9 @@ import math
 
 import numpy as np
 
-from testbed.plants.jsbsim_aircraft import FT, IC, JSBSimAircraft, Trim, start_trimmed
+from testbed.plants.jsbsim_aircraft import IC, JSBSimAircraft, Trim, start_trimmed
 from testbed.plants.x8_reference import Modes, classify
+from testbed.units import FT
 
 LONGITUDINAL = (0, 2, 4, 7)  # u, w, q, theta
 LATERAL = (1, 3, 5, 6)  # v, p, r, phi

@@ -11,14 +11,11 @@
 * ``error_norms.png``: ||zeta_i|| against time with the steady-state RMS;
 * ``attitude.png`` and ``environment.png`` when the run recorded those columns.
 
-Everything the figures annotate comes from the run directory. The offsets d_i are not stored, so
-they are solved from the series: R_g is orthogonal, hence d_i . zeta_g,j = (q_des,i - q_g) . zeta_j
-for all agents j and samples, a linear least-squares problem in d_i that is exact when the errors
-span all axes; when they do not (an error-free run), the figure shows zeta_g itself. The
-convergence threshold and the start of the steady-state window are not stored either: the values
-of the shipped scenario of that name (else the defaults) are used only when they reproduce the
-summary's ``first_within_threshold_s``, ``converged_at_s`` and ``rms_position_error_steady_m``
-from the series; otherwise they are left out.
+Everything the figures annotate comes from the run directory: the summary, the series, and the
+scenario the run recorded (``scenario.yaml``, :func:`testbed.run_dir.load_run`), which gives the
+offsets d_i, the convergence threshold and the start of the steady-state window. A run directory
+without ``scenario.yaml`` (written before runs recorded their scenario) is a ValueError that says
+so; nothing is looked up by name and nothing is guessed.
 
 Rendering uses matplotlib's object-oriented API (``Figure``, the Agg canvas; pyplot is never
 imported, so no GUI backend is touched) and writes no timestamp or version metadata, so the same
@@ -27,7 +24,6 @@ run directory gives byte-identical PNGs.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,6 +39,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from testbed import metrics
+from testbed.run_dir import load_run as read_run_dir
 
 Array = NDArray[np.float64]
 
@@ -102,7 +99,7 @@ class RunData:
     q_g: Array
     threshold_m: float | None = None
     steady_after_s: float | None = None
-    offsets: Array | None = None  # (n, m) recovered d_i, or None
+    offsets: Array | None = None  # (n, m) d_i from the run's scenario
     colours: list[str] = field(default_factory=list)
 
     @property
@@ -163,18 +160,8 @@ def make_plots(run_dir: Path, out_dir: Path | None = None) -> list[Path]:
 def load_run(run_dir: Path) -> RunData:
     """Read and check a run directory; ValueError naming the path and what is missing."""
     run_dir = Path(run_dir)
-    if not run_dir.is_dir():
-        raise ValueError(f"{run_dir}: not a run directory (no such directory)")
-    summary_path = run_dir / "summary.json"
+    summary, scenario = read_run_dir(run_dir)
     series_path = run_dir / "timeseries.parquet"
-    if not summary_path.is_file():
-        raise ValueError(f"{run_dir}: not a run directory (summary.json is missing)")
-    try:
-        summary = json.loads(summary_path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{summary_path}: not a valid summary ({exc})") from None
-    if not isinstance(summary, dict):
-        raise ValueError(f"{summary_path}: not a valid summary (expected a JSON object)")
     if not series_path.is_file():
         raise ValueError(
             f"{run_dir}: timeseries.parquet is missing (the run kept no series), nothing to plot"
@@ -225,95 +212,19 @@ def load_run(run_dir: Path) -> RunData:
         if all(f"{stem}_{a + 1}_m" in names for a in range(m)):
             vec[stem] = np.stack([per_agent(f"{stem}_{a + 1}_m") for a in range(m)], axis=2)
     q_g = np.stack([per_agent(f"q_g_{a + 1}_m")[:, 0] for a in range(m)], axis=1)
+    offsets = {a.id: a.offset_m for a in scenario.agents}
+    if scenario.dimension != m or any(i not in offsets for i in ids):
+        raise ValueError(
+            f"{series_path}: does not match the run's scenario.yaml (agents "
+            f"{', '.join(ids)} in {m} dimensions; the scenario has "
+            f"{', '.join(offsets)} in {scenario.dimension})"
+        )
     run = RunData(run_dir, summary, t, ids, m, cols, vec, q_g)
     run.colours = [f"C{i % 10}" for i in range(run.n)]
-    run.threshold_m, run.steady_after_s = _metric_settings(run)
-    run.offsets = _offsets(run)
+    run.threshold_m = scenario.metrics.convergence_threshold_m
+    run.steady_after_s = scenario.metrics.steady_after_s
+    run.offsets = np.array([offsets[i] for i in ids], dtype=np.float64)
     return run
-
-
-def _metric_settings(run: RunData) -> tuple[float | None, float | None]:
-    """The convergence threshold and steady-state start that reproduce the summary, or None."""
-    candidates: list[tuple[float, float]] = []
-    try:  # the shipped scenario of that name, then the defaults
-        from testbed.scenario import Metrics, load_scenario, shipped_scenarios
-
-        path = shipped_scenarios() / f"{run.scenario}.yaml"
-        if path.is_file():
-            sm = load_scenario(path).metrics
-            candidates.append((sm.convergence_threshold_m, sm.steady_after_s))
-        dm = Metrics()
-        candidates.append((dm.convergence_threshold_m, dm.steady_after_s))
-    except Exception:  # a broken scenario file must not stop the plots
-        pass
-    rows = [run.agent_row(i) for i in range(run.n)]
-    err = run.cols["zeta_norm_m"]
-
-    def threshold_fits(thr: float) -> bool:
-        checked = False
-        for i, row in enumerate(rows):
-            for key, fn in (
-                ("first_within_threshold_s", metrics.first_within),
-                ("converged_at_s", metrics.converged_at),
-            ):
-                if key in row:
-                    checked = True
-                    if not _same(row[key], fn(run.t, err[:, i], thr)):
-                        return False
-        return checked
-
-    def steady_fits(start: float) -> bool:
-        checked = False
-        steady = run.t >= start
-        for i, row in enumerate(rows):
-            if "rms_position_error_steady_m" in row:
-                checked = True
-                mine = float(metrics.rms(err[steady, i])) if steady.any() else None
-                if not _same(row["rms_position_error_steady_m"], mine):
-                    return False
-        return checked
-
-    thr = next((c[0] for c in candidates if threshold_fits(c[0])), None)
-    start = next((c[1] for c in candidates if steady_fits(c[1])), None)
-    return thr, start
-
-
-def _same(a: Any, b: float | None) -> bool:
-    if a is None or b is None or not np.isfinite(b):
-        return a is None and (b is None or not np.isfinite(b))
-    return math.isclose(float(a), b, rel_tol=1e-9, abs_tol=1e-9)
-
-
-def _offsets(run: RunData) -> Array | None:
-    """The offsets d_i (n, m) from the series, or None when the series do not determine them.
-
-    R_g^T zeta_j = zeta_g,j and R_g d_i = q_des,i - q_g, so
-    d_i . zeta_g,j = (q_des,i - q_g) . zeta_j for every agent j and sample: least squares in d_i,
-    accepted when well conditioned and exact (and |d_i| = |q_des,i - q_g|).
-    """
-    if not {"q_des", "zeta", "zeta_g"} <= run.vec.keys():
-        return None
-    zeta, zeta_g = run.vec["zeta"], run.vec["zeta_g"]
-    a = zeta_g.reshape(-1, run.m)  # rows (k, j)
-    ok = np.isfinite(a).all(axis=1)
-    scale = float(np.max(np.abs(a[ok]))) if ok.any() else 0.0
-    if scale == 0.0:
-        return None
-    d = np.zeros((run.n, run.m))
-    for i in range(run.n):
-        rel = run.vec["q_des"][:, i, :] - run.q_g  # (K, m) = R_g d_i
-        b = np.einsum("ka,kja->kj", rel, zeta).reshape(-1)
-        use = ok & np.isfinite(b)
-        sol, _, rank, sv = np.linalg.lstsq(a[use], b[use], rcond=None)
-        if rank < run.m or sv[-1] < 1e-6 * sv[0]:
-            return None
-        resid = a[use] @ sol - b[use]
-        norm = np.nanmedian(np.linalg.norm(rel, axis=1))
-        tol = 1e-6 * max(1.0, norm) * scale
-        if np.max(np.abs(resid)) > tol or abs(np.linalg.norm(sol) - norm) > 1e-4 * max(1.0, norm):
-            return None
-        d[i] = sol
-    return d
 
 
 # --------------------------------------------------------------------------------------------

@@ -3,10 +3,10 @@
 Usage::
 
     stream = open_stream(APPLICATION_ID, spawn=False, connect=None, rrd_path=Path("run.rrd"),
-                         recording_id=recording_id_for(built, "run-name"))
-    log = RerunLogger(stream, built)
+                         recording_id=recording_id_for(info, "run-name"))
+    log = RerunLogger(stream, info)       # info: testbed.assembly.telemetry.run_info(built)
     log.log_static()                      # once: blueprint, scenario text, shapes, styles
-    log.log_samples(rec, k0, k1)          # samples k0..k1-1 of the Recorder (coalesced)
+    log.log_samples(rec, k0, k1)          # samples k0..k1-1 of the recorder (coalesced)
     log.log_summary(summary)              # at the end
     log.close()                           # flush and close the sinks (writes the .rrd footer)
 
@@ -21,7 +21,7 @@ then shows -z as up). Note that Rerun's ``RIGHT_HAND_Z_DOWN`` is RBD, not NED. A
 FRD (forward, right, down) posed by roll/pitch/yaw (3-2-1). B_g is the leader frame (its columns
 in E are forward, right, down). Speeds m/s, angles degrees in the plots, ages s.
 
-Entity tree (``<id>`` = agent id of ``built.graph.ids``)::
+Entity tree (``<id>`` = agent id of ``info.agent_ids``)::
 
     world                            ViewCoordinates FRD (NED world), static
     world/leader/aircraft            Transform3D pose of the leader (q_g; leader roll/pitch/yaw,
@@ -75,8 +75,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from numpy.typing import NDArray
 
-from testbed.blocks import Recorder
-from testbed.build import Built
+from testbed.telemetry.info import RunInfo, Samples
 
 Array = NDArray[np.float64]
 
@@ -177,14 +176,14 @@ def sim_time_ns(t_s: Array) -> NDArray[np.timedelta64]:
     return np.rint(np.asarray(t_s, dtype=np.float64) * 1e9).astype(np.int64).astype("m8[ns]")
 
 
-def recording_id_for(built: Built, run_name: str = "") -> str:
+def recording_id_for(info: RunInfo, run_name: str = "") -> str:
     """A deterministic recording id (UUID v5 string) of a scenario and a run name.
 
     The same scenario (including its seed) and run name always give the same id, so an ``.rrd``
     file is reproducible. Two streams with the same id sent to one viewer are merged into one
     recording: give repeated runs distinct run names (e.g. their run directory).
     """
-    key = f"{APPLICATION_ID}\n{run_name}\n{built.scenario.model_dump_json()}"
+    key = f"{APPLICATION_ID}\n{run_name}\n{info.scenario_json}"
     return str(uuid.uuid5(uuid.NAMESPACE_URL, key))
 
 
@@ -291,7 +290,8 @@ def _finite_or_nan(values: Array) -> Array:
 
 
 class RerunLogger:
-    """Logs one run (a :class:`~testbed.build.Built` and its :class:`~testbed.blocks.Recorder`)
+    """Logs one run (its :class:`~testbed.telemetry.info.RunInfo` and its recorder, read as
+    :class:`~testbed.telemetry.info.Samples`)
     to an explicit recording stream; see the module docstring for the entity tree.
 
     ``trail_s``: trail length shown in the 3D view (s of sim time). ``aircraft_scale``: the
@@ -308,7 +308,7 @@ class RerunLogger:
     def __init__(
         self,
         stream: rr.RecordingStream,
-        built: Built,
+        info: RunInfo,
         *,
         trail_s: float = 30.0,
         aircraft_scale: float = 4.0,
@@ -320,10 +320,10 @@ class RerunLogger:
     ) -> None:
         if not isinstance(stream, rr.RecordingStream):
             raise TypeError("RerunLogger needs an explicit rr.RecordingStream")
-        if built.d.shape[1] != 3:
-            raise ValueError(f"Rerun logging needs dimension 3 (NED), not {built.d.shape[1]}")
+        if info.dimension != 3:
+            raise ValueError(f"Rerun logging needs dimension 3 (NED), not {info.dimension}")
         self.stream = stream
-        self.built = built
+        self.info = info
         self.trail_s = float(trail_s)
         self.aircraft_scale = float(aircraft_scale)
         self.frame_arrow_m = float(frame_arrow_m)
@@ -331,11 +331,11 @@ class RerunLogger:
         self.age_stale_s = float(age_stale_s)
         self.strict = strict
         self.batch_s = float(batch_s)
-        self._pending: tuple[Recorder, int, int] | None = None
-        self.ids: list[str] = [str(i) for i in built.graph.ids]
+        self._pending: tuple[Samples, int, int] | None = None
+        self.ids: list[str] = list(info.agent_ids)
         self.n = len(self.ids)
-        self.receiver = np.asarray(built.graph.receiver, dtype=int)
-        self.neighbour = np.asarray(built.graph.neighbour, dtype=int)
+        self.receiver = np.asarray(info.edge_receiver, dtype=int)
+        self.neighbour = np.asarray(info.edge_neighbour, dtype=int)
         self._styled: set[str] = set()
 
     # ------------------------------------------------------------------ paths and styles
@@ -371,8 +371,7 @@ class RerunLogger:
 
     def blueprint(self) -> rrb.Blueprint:
         """The viewer layout: the 3D world beside tabs of time-series grids and the documents."""
-        sc = self.built.scenario
-        env = sc.environment
+        info = self.info
         trail = rrb.VisibleTimeRanges(
             timeline=TIMELINE,
             start=rrb.TimeRangeBoundary.cursor_relative(seconds=-self.trail_s),
@@ -393,7 +392,7 @@ class RerunLogger:
             name="Formation",
         )
         tabs: list[rrb.Container | rrb.View] = [formation]
-        if sc.plant == "jsbsim":
+        if info.aircraft:
             tabs.append(
                 rrb.Grid(
                     series("roll", "roll cmd vs actual (deg)"),
@@ -404,11 +403,11 @@ class RerunLogger:
                 )
             )
         env_views = []
-        if not getattr(env, "ideal_sensing", True) or getattr(env, "network", None) is not None:
+        if info.packet_ages:
             env_views.append(series("packet_age", "packet age (s)"))
-        if getattr(env, "gps", None) is not None:
+        if info.gps:
             env_views.append(series("estimate_error", "estimate error (m)"))
-        if getattr(env, "wind", None) is not None:
+        if info.wind:
             env_views.append(series("wind", "wind at agent: N, E, D (m/s)"))
         if env_views:
             tabs.append(rrb.Grid(*env_views, name="Environment"))
@@ -427,25 +426,26 @@ class RerunLogger:
 
     def scenario_markdown(self) -> str:
         """The scenario as markdown: name, description, agents and the scenario YAML."""
-        sc = self.built.scenario
-        source = Path(self.built.source) if self.built.source else None
+        info = self.info
+        source = Path(info.source) if info.source else None
         text = None
         if source is not None and source.is_file():
             text = source.read_text(encoding="utf-8")
-        lines = [f"# Scenario `{sc.name}`", "", str(getattr(sc, "description", "") or ""), ""]
+        lines = [f"# Scenario `{info.scenario_name}`", "", info.description, ""]
         lines.append(
-            f"plant {sc.plant}, m = {sc.dimension}, duration {sc.duration_s:g} s, seed {sc.seed}"
+            f"plant {info.plant}, m = {info.dimension}, duration {info.duration_s:g} s, "
+            f"seed {info.seed}"
         )
         lines.extend(["", "| agent | offset d_i (m, B_g) | speed limits (m/s) |", "|---|---|---|"])
-        lo, hi = self.built.gains.s_low, self.built.gains.s_high
+        lo, hi = info.speed_low_mps, info.speed_high_mps
         for i, name in enumerate(self.ids):
-            d = ", ".join(f"{v:g}" for v in self.built.d[i])
+            d = ", ".join(f"{v:g}" for v in info.offsets_m[i])
             lines.append(f"| {name} | [{d}] | [{lo[i]:g}, {hi[i]:g}] |")
         lines.append("")
         if text is not None:
             lines.extend([f"Source: `{source}` (overrides not shown)", "", "```yaml", text, "```"])
         lines.extend(["", "Resolved (JSON):", "", "```json"])
-        lines.extend([sc.model_dump_json(indent=2), "```"])
+        lines.extend([info.scenario_json_indented, "```"])
         return "\n".join(lines)
 
     def log_static(self) -> None:
@@ -454,7 +454,7 @@ class RerunLogger:
         document. (The series styles are logged with each plot entity's first samples.)"""
         s, strict = self.stream, self.strict
         s.send_blueprint(self.blueprint())
-        s.send_recording_name(str(self.built.scenario.name))
+        s.send_recording_name(self.info.scenario_name)
         s.log("world", rr.ViewCoordinates.FRD, static=True, strict=strict)
         outline = aircraft_outline(self.aircraft_scale)
         s.log(
@@ -516,7 +516,7 @@ class RerunLogger:
             rr.LineStrips3D.columns(strips=strips).partition(np.ones(len(q), dtype=np.int64)),
         )
 
-    def _agent_quats(self, rec: Recorder, ks: NDArray[np.int64]) -> Array:
+    def _agent_quats(self, rec: Samples, ks: NDArray[np.int64]) -> Array:
         """Attitude quaternions (k, n, 4) of the agents at samples ``ks``: recorded roll/pitch/yaw
         where finite, else the direction of motion between samples (zero roll)."""
         prev = np.maximum(ks - 1, 0)
@@ -535,7 +535,7 @@ class RerunLogger:
             quat = np.where(ok[..., None], att, quat)
         return quat
 
-    def _leader_quats(self, rec: Recorder, ks: NDArray[np.int64]) -> Array:
+    def _leader_quats(self, rec: Samples, ks: NDArray[np.int64]) -> Array:
         """Quaternions (k, 4) of the leader: its roll/pitch/yaw where recorded, else R_g."""
         quat = matrix_to_quat_xyzw(rec.R_g[ks])
         e = rec.leader_euler[ks]
@@ -545,7 +545,7 @@ class RerunLogger:
             quat = np.where(ok[:, None], att, quat)
         return quat
 
-    def log_samples(self, rec: Recorder, k0: int, k1: int) -> None:
+    def log_samples(self, rec: Samples, k0: int, k1: int) -> None:
         """Log the recorder's samples k0..k1-1 (clipped to ``rec.count``).
 
         Consecutive ranges are coalesced and sent once they span ``batch_s`` of sim time (and by
@@ -554,7 +554,7 @@ class RerunLogger:
         exact. Needs a recorder with ``keep_series``. Safe to call while the run goes on.
         """
         if not rec.keep_series:
-            raise ValueError("RerunLogger.log_samples needs a Recorder with keep_series=True")
+            raise ValueError("RerunLogger.log_samples needs a recorder with keep_series=True")
         k0, k1 = max(int(k0), 0), min(int(k1), rec.count)
         if k1 <= k0:
             return
@@ -569,7 +569,7 @@ class RerunLogger:
             self.flush()
 
     @staticmethod
-    def _dt(rec: Recorder) -> float:
+    def _dt(rec: Samples) -> float:
         """The sample spacing (s): the control period."""
         return rec.period_ticks / rec.physics_hz
 
@@ -580,7 +580,7 @@ class RerunLogger:
             self._pending = None
             self._send_samples(rec, k0, k1)
 
-    def _send_samples(self, rec: Recorder, k0: int, k1: int) -> None:
+    def _send_samples(self, rec: Samples, k0: int, k1: int) -> None:
         """Send samples k0..k1-1 now: a few ``send_columns`` calls per entity."""
         ks = np.arange(k0, k1)
         m = k1 - k0
@@ -649,7 +649,7 @@ class RerunLogger:
 
         # --- time series: one entity per quantity, the series of every agent side by side (one
         # send_columns call per quantity and batch, however many agents fly)
-        lo, hi = self.built.gains.s_low, self.built.gains.s_high
+        lo, hi = self.info.speed_low_mps, self.info.speed_high_mps
         deg = 180.0 / math.pi
         plots: dict[str, tuple[list[str], list[list[int]], list[Array]]] = {}
 

@@ -14,9 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from testbed.blocks import Recorder
-from testbed.build import Built
 from testbed.sim import Bus, Simulation
+from testbed.telemetry.info import RunInfo, Samples
 
 TELEMETRY_BLOCKS = ("rerun", "tlog")  # left out of the summary's block counts
 
@@ -52,9 +51,14 @@ class RerunBlock:
     """Logs the recorder's new samples to Rerun every ``chunk`` samples (after the recorder)."""
 
     name = "rerun"
+    sink = True  # only reads: left out of the summary's block counts
     at_end = False  # the last samples are flushed by TelemetrySession.finish
+    inputs: tuple[str, ...] = ()
+    optional_inputs: tuple[str, ...] = ()  # reads the recorder, not the bus
+    outputs: tuple[str, ...] = ()
+    handles = ("recorder",)
 
-    def __init__(self, logger: Any, recorder: Recorder, period_ticks: int, chunk: int) -> None:
+    def __init__(self, logger: Any, recorder: Samples, period_ticks: int, chunk: int) -> None:
         self.logger = logger
         self.recorder = recorder
         self.period_ticks = period_ticks
@@ -85,11 +89,12 @@ def parse_udp(text: str) -> tuple[str, int]:
 
 
 class TelemetrySession:
-    """The telemetry of one run: attach its blocks before the run, finish it after."""
+    """The telemetry of one run (``info``: :func:`testbed.assembly.telemetry.run_info`): attach
+    its blocks before the run, finish it after."""
 
-    def __init__(self, options: TelemetryOptions, built: Built, tlog_dir: Path | None) -> None:
+    def __init__(self, options: TelemetryOptions, info: RunInfo, tlog_dir: Path | None) -> None:
         self.options = options
-        self.built = built
+        self.info = info
         self.tlog_dir = tlog_dir
         self._rerun: RerunBlock | None = None
         self._tlog: Any = None
@@ -97,15 +102,16 @@ class TelemetrySession:
         self._logger: Any = None
         self.warnings: list[str] = []
 
-    def attach(self, sim: Simulation, recorder: Recorder, run_name: str = "") -> None:
-        """Append the telemetry blocks to ``sim`` (after every other block: they only read)."""
-        sc = self.built.scenario
-        control = sc.period_ticks(sc.rates_hz.control)
+    def attach(self, sim: Simulation, recorder: Samples, run_name: str = "") -> None:
+        """Append the telemetry blocks to ``sim`` (after every other block: they only read);
+        ``recorder`` is the run's recorder (:class:`testbed.blocks.Recorder`)."""
+        info = self.info
+        control = info.control_period_ticks
         opts = self.options
-        if opts.rerun and sc.dimension != 3:
+        if opts.rerun and info.dimension != 3:
             self.warnings.append(
                 f"no Rerun recording: the viewer shows 3-D scenes, the scenario has m = "
-                f"{sc.dimension}"
+                f"{info.dimension}"
             )
         elif opts.rerun:
             if not recorder.keep_series:
@@ -119,14 +125,14 @@ class TelemetrySession:
 
             self._stream = open_stream(
                 APPLICATION_ID, opts.spawn, opts.connect, opts.rrd,
-                recording_id=recording_id_for(self.built, run_name),
+                recording_id=recording_id_for(info, run_name),
             )  # fmt: skip
-            self._logger = RerunLogger(self._stream, self.built)
+            self._logger = RerunLogger(self._stream, info)
             self._logger.log_static()
-            chunk = round(opts.chunk_s * sc.rates_hz.control)
+            chunk = round(opts.chunk_s * info.control_hz)
             self._rerun = RerunBlock(self._logger, recorder, control, chunk)
-            sim.blocks.append(self._rerun)
-        if sc.plant == "jsbsim" and (opts.tlog or opts.mavlink_udp):
+            sim.add(self._rerun)
+        if info.aircraft and (opts.tlog or opts.mavlink_udp):
             from testbed.telemetry.tlog import UdpMavlinkOutput, tlog_block
 
             udp = None
@@ -134,8 +140,8 @@ class TelemetrySession:
                 host, port = parse_udp(opts.mavlink_udp)
                 udp = UdpMavlinkOutput(host, port)
             directory = self.tlog_dir if opts.tlog else None
-            self._tlog = tlog_block(self.built, directory, udp=udp)
-            sim.blocks.append(self._tlog)
+            self._tlog = tlog_block(info, directory, udp=udp)
+            sim.add(self._tlog)
 
     def finish(self, summary: dict[str, Any] | None) -> None:
         """Flush and close everything (also after a failed run: what was recorded is kept)."""

@@ -45,11 +45,11 @@ UDP 14550). It is off unless given to :class:`TlogBlock`; it is bounded and cann
 break the run: a non-blocking socket, a datagram that cannot be sent is dropped and counted,
 and nothing it does raises into the loop.
 
-Use (the CLI wiring is the runner's)::
+Use (the CLI wiring is the runner's; ``run_info``: :func:`testbed.assembly.telemetry.run_info`)::
 
     sim, rec = make_simulation(built)
-    block = tlog_block(built, run_dir / "tlog")  # + udp=UdpMavlinkOutput() for a live GCS
-    sim.blocks.append(block)  # after the middle loop: fires on control ticks and at the end
+    block = tlog_block(run_info(built), run_dir / "tlog")  # + udp=UdpMavlinkOutput() for a GCS
+    sim.add(block)  # after the middle loop: fires on control ticks and at the end
     with block:
         sim.run()
 
@@ -71,7 +71,7 @@ import struct
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -79,11 +79,10 @@ from numpy.typing import NDArray
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink2
 
-from testbed.environment.network.codec import GeodeticE7
+from testbed import bus as keys
+from testbed.geodesy import GeodeticE7, Origin
 from testbed.sim import Bus
-
-if TYPE_CHECKING:
-    from testbed.build import Built
+from testbed.telemetry.info import RunInfo
 
 Array = NDArray[np.float64]
 
@@ -104,16 +103,6 @@ _FLOAT_LIMIT = 1e30  # float32 fields: anything beyond is not a state, it is a d
 _STAMP = struct.Struct(">Q")
 _MSG_RC_OVERRIDE = mavlink2.MAVLINK_MSG_ID_RC_CHANNELS_OVERRIDE
 _IGNORE_PWM = 65535
-
-
-class _GeodeticOrigin(Protocol):
-    """What the writer needs of :class:`testbed.plants.jsbsim_aircraft.Origin`."""
-
-    lat_deg: float
-    lon_deg: float
-    alt_m: float
-
-    def radii(self) -> tuple[float, float]: ...
 
 
 def stamp_us(t: float, epoch_us: int = EPOCH_US) -> int:
@@ -169,7 +158,7 @@ class TlogWriter:
         self,
         path: str | os.PathLike[str] | None,
         system_id: int,
-        origin: _GeodeticOrigin,
+        origin: Origin,
         component_id: int = COMPONENT_ID,
         epoch_us: int = EPOCH_US,
         buffer_bytes: int = 1 << 16,
@@ -368,7 +357,7 @@ class TlogBlock:
     sees the frames of the last control step again and does not log them twice). The final
     call also does not repeat a tick or a fleet state already logged (a run that stopped early).
     Place the block after the middle loop (and leader guidance) so a control tick logs that
-    tick's frames: appending it to ``sim.blocks`` does.
+    tick's frames: adding it last (:meth:`testbed.sim.Simulation.add`) does.
 
     A message that cannot be encoded (a diverged aircraft: NaN or absurd values) is skipped and
     counted in ``skipped``; the block never stops the run. Call :meth:`close` after the run
@@ -376,7 +365,11 @@ class TlogBlock:
     """
 
     name = "tlog"
+    sink = True  # only reads: left out of the summary's block counts
     at_end = True
+    inputs: tuple[str, ...] = ()
+    optional_inputs = (keys.AIRCRAFT, keys.RC_FRAMES, keys.RC_FRAMES_LEADER, keys.MIDDLE_LOOP)
+    outputs: tuple[str, ...] = ()
 
     def __init__(
         self,
@@ -411,7 +404,7 @@ class TlogBlock:
         return (min(hi, max(lo, pwm)) - lo) / (hi - lo)
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
-        st = bus.get("aircraft")
+        st = bus.get(keys.AIRCRAFT)
         if tick == self._last_tick or st is None:
             return None
         self._last_tick = tick
@@ -421,8 +414,8 @@ class TlogBlock:
             self._last_heartbeat = tick
         fresh = st is not self._last_state
         self._last_state = st
-        frames = list(bus.get("rc.frames") or ()) + list(bus.get("rc.frames.leader") or ())
-        middle = bus.get("middle_loop")
+        frames = list(bus.get(keys.RC_FRAMES) or ()) + list(bus.get(keys.RC_FRAMES_LEADER) or ())
+        middle = bus.get(keys.MIDDLE_LOOP)
         n_aircraft = len(st.position_m)
         # Python floats once per firing: cheaper than numpy scalars per field
         positions, velocities, eulers, rates, airspeeds = (
@@ -474,50 +467,44 @@ class TlogBlock:
         self.close()
 
 
-def tlog_names(built: Built) -> list[str]:
+def tlog_names(info: RunInfo) -> list[str]:
     """File stems of the aircraft, in fleet order: the agent ids, then ``leader`` for a flying
     leader (``leader.aircraft`` if an agent is called ``leader``)."""
-    sc = built.scenario
-    names = [a.id for a in sc.agents]
-    if sc.leader.kind == "aircraft":
+    names = list(info.agent_ids)
+    if info.leader_kind == "aircraft":
         names.append("leader" if "leader" not in names else "leader.aircraft")
     return names
 
 
 def tlog_block(
-    built: Built,
+    info: RunInfo,
     directory: str | os.PathLike[str] | None,
     udp: UdpMavlinkOutput | None = None,
 ) -> TlogBlock:
-    """A :class:`TlogBlock` for every aircraft of a ``plant: jsbsim`` scenario, writing
-    ``<directory>/<name>.tlog`` (:func:`tlog_names`; ``directory=None``: live output only) at the
-    control rate with a 1 Hz heartbeat; aircraft k is system k + 1. Append it to ``sim.blocks``
-    of :func:`testbed.runner.make_simulation` before running, and close it after."""
-    from testbed.autopilot.fbwa import FBWAParams
-    from testbed.plants.jsbsim_aircraft import Origin
-
-    sc = built.scenario
-    if sc.plant != "jsbsim":
-        raise ValueError(f"telemetry logs need plant: jsbsim, not {sc.plant!r}")
-    origin = Origin(sc.origin.lat_deg, sc.origin.lon_deg, sc.origin.alt_m)
+    """A :class:`TlogBlock` for every aircraft of a run with aircraft (``info.aircraft``: a
+    ``plant: jsbsim`` scenario), writing ``<directory>/<name>.tlog`` (:func:`tlog_names`;
+    ``directory=None``: live output only) at the control rate with a 1 Hz heartbeat; aircraft k
+    is system k + 1, positions about ``info.origin``. Add it to the simulation
+    (:meth:`testbed.sim.Simulation.add`) before running, and close it after."""
+    if not info.aircraft:
+        raise ValueError(f"telemetry logs need plant: jsbsim, not {info.plant!r}")
+    origin = info.origin
     folder = None if directory is None else Path(directory)
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
     writers: list[TlogWriter] = []
     try:
-        for k, name in enumerate(tlog_names(built)):
+        for k, name in enumerate(tlog_names(info)):
             path = None if folder is None else folder / f"{name}.tlog"
             writers.append(TlogWriter(path, k + 1, origin))
     except BaseException:
         for w in writers:
             w.close()
         raise
-    physics = sc.rates_hz.physics
-    fbwa = FBWAParams()
     return TlogBlock(
         writers,
-        sc.period_ticks(sc.rates_hz.control),
-        max(1, round(physics)),
+        info.control_period_ticks,
+        max(1, round(info.physics_hz)),
         udp=udp,
-        throttle_pwm_range_us=(fbwa.RC_MIN_US, fbwa.RC_MAX_US),
+        throttle_pwm_range_us=(info.rc_min_us, info.rc_max_us),
     )

@@ -9,14 +9,9 @@
 """
 
 from testbed.environment.network.channel import DRAWS_PER_PACKET, LinkParams, LinkStats, Network
-from testbed.environment.network.codec import (
-    DecodeCounters,
-    ExactCodec,
-    StateCodec,
-    StateSample,
-    ned_from_geodetic,
-)
+from testbed.environment.network.codec import DecodeCounters, ExactCodec, StateCodec, StateSample
 from testbed.environment.network.receiver import NeighbourSnapshot, NeighbourTable, TableCounters
+from testbed.geodesy import ned_from_geodetic  # re-exported: it lived in .codec before
 
 __all__ = [
     "DRAWS_PER_PACKET",

@@ -64,6 +64,26 @@ def _check_number(name: str, value: object, low: float, high: float) -> float:
     return x
 
 
+def gilbert_elliott_problem(loss: float, burst: float | None) -> str | None:
+    """Why no Gilbert-Elliott chain has stationary loss ``loss`` (probability, 0..1) with mean
+    bursts of ``burst`` packets, or None when one does (always with ``burst`` None: Bernoulli).
+
+    The chain has r = 1 / burst and p = loss / (burst (1 - loss)) per packet, a probability only
+    when loss <= burst / (1 + burst). The one feasibility check of the package: used by
+    :class:`LinkParams` and by the scenario's ``environment.network`` (testbed.scenario).
+    """
+    if burst is None or loss <= burst / (1.0 + burst):
+        return None
+    p = math.inf if loss >= 1.0 else loss / (burst * (1.0 - loss))
+    need = loss / (1.0 - loss) if loss < 1.0 else math.inf
+    return (
+        f"loss {loss:g} is infeasible with mean bursts of {burst:g} packets: a Gilbert-Elliott "
+        f"chain with that burst length loses at most burst/(1 + burst) = "
+        f"{burst / (1.0 + burst):.4g} (its p = loss / (burst (1 - loss)) = {p:.4g} > 1); give a "
+        f"burst >= loss / (1 - loss) = {need:.4g}, or no burst for Bernoulli loss"
+    )
+
+
 @dataclass(frozen=True)
 class LinkParams:
     """Statistics of one directed link (or of every link, when one instance is shared).
@@ -74,7 +94,8 @@ class LinkParams:
     p95 L + J ln 20 give L = 6.5 ms, J = 3.9 ms, whose p99 (24.5 ms) matches the observed ~25 ms
     maximum. Burstiness: mean burst 2 packets (section 4.7, r = 0.5; unmeasured for UAVs). Loss 0,
     no range loss and FIFO by default: a scenario sets them (single-hop 802.11 keeps one transmit
-    queue per link, hence FIFO).
+    queue per link, hence FIFO). These are also the defaults of the scenario's
+    ``environment.network`` (:class:`testbed.scenario.NetworkSpec` reads them from here).
 
     Attributes:
         latency_ms: fixed one-way delay (ms), >= 0.
@@ -136,15 +157,9 @@ class LinkParams:
         if self.burst is not None:
             burst = _check_number("burst", self.burst, 1.0, 1e9)
             object.__setattr__(self, "burst", burst)
-            if self.loss > burst / (1.0 + burst):
-                raise ValueError(
-                    f"burst={burst:g} with loss={self.loss:g} is infeasible for a Gilbert-Elliott "
-                    f"chain: p = loss / (burst (1 - loss)) = "
-                    f"{self._ge_p_unchecked(burst):.4g} > 1; need loss <= burst / (1 + burst) = "
-                    f"{burst / (1 + burst):.4g}, i.e. burst >= loss / (1 - loss) = "
-                    f"{self.loss / (1 - self.loss) if self.loss < 1 else math.inf:.4g} "
-                    f"(or burst=None for Bernoulli loss)"
-                )
+            problem = gilbert_elliott_problem(self.loss, burst)
+            if problem is not None:
+                raise ValueError(problem)
 
     def _ge_p_unchecked(self, burst: float) -> float:
         return math.inf if self.loss >= 1.0 else self.loss / (burst * (1.0 - self.loss))

@@ -10,9 +10,10 @@ The frames are packed, and the usual datagram (one clean pair) parsed, by
 :mod:`testbed.mavlink_frames` (byte-identical to pymavlink, several times faster); anything else
 goes through pymavlink's decoder and its robust parser, which count what they skip.
 
-Frames and units: positions are NED in the scenario frame E (m) about an :class:`Origin`, mapped
-to WGS-84 geodetic with the same flat-earth radii as ``Origin.to_geodetic`` (inverse:
-:func:`ned_from_geodetic`); velocities are NED (m/s); Euler angles are roll, pitch, yaw (rad).
+Frames and units: positions are NED in the scenario frame E (m) about a
+:class:`testbed.geodesy.Origin`, mapped to WGS-84 geodetic by :class:`testbed.geodesy.GeodeticE7`
+(the flat-earth map of ``Origin.to_geodetic``, quantised); velocities are NED (m/s); Euler
+angles are roll, pitch, yaw (rad).
 
 Wire quantisation (what a round trip loses; all rounding is to nearest):
 
@@ -43,7 +44,6 @@ import os
 import struct
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,10 +51,8 @@ from numpy.typing import NDArray
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink2
 
+from testbed.geodesy import GeodeticE7, Origin
 from testbed.mavlink_frames import ATTITUDE, GLOBAL_POSITION_INT, FrameError, parse
-
-if TYPE_CHECKING:
-    from testbed.plants.jsbsim_aircraft import Origin
 
 Array = NDArray[np.float64]
 
@@ -66,63 +64,6 @@ _MSG_GPI = mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 _MSG_ATT = mavlink2.MAVLINK_MSG_ID_ATTITUDE
 _GPI_LAYOUT = {GLOBAL_POSITION_INT.msg_id: GLOBAL_POSITION_INT}
 _ATT_LAYOUT = {ATTITUDE.msg_id: ATTITUDE}
-
-
-class _GeodeticOrigin(Protocol):
-    """What the codec needs of :class:`testbed.plants.jsbsim_aircraft.Origin`."""
-
-    lat_deg: float
-    lon_deg: float
-    alt_m: float
-
-    def radii(self) -> tuple[float, float]: ...
-
-
-def ned_from_geodetic(
-    origin: Origin | _GeodeticOrigin, lat_deg: float, lon_deg: float, alt_m: float
-) -> Array:
-    """Latitude, longitude (deg) and altitude above sea level (m) -> NED position (m) in E.
-
-    The exact inverse of ``origin.to_geodetic`` (the same flat-earth map with the meridian and
-    prime-vertical radii of curvature at the origin; it is linear, so the inverse is exact up to
-    float rounding).
-    """
-    m, n = origin.radii()
-    north = math.radians(lat_deg - origin.lat_deg) * m
-    east = math.radians(lon_deg - origin.lon_deg) * (n * math.cos(math.radians(origin.lat_deg)))
-    return np.array([north, east, origin.alt_m - alt_m])
-
-
-class GeodeticE7:
-    """The integer geodetic fields of GLOBAL_POSITION_INT about an origin: lat, lon (degE7),
-    alt (MSL, mm) and relative_alt (mm) of a NED position in E, with the flat-earth radii of
-    ``Origin.to_geodetic``. Shared by the state broadcast and the tlog writer."""
-
-    def __init__(self, origin: Origin | _GeodeticOrigin) -> None:
-        m, n = origin.radii()
-        self.e7_per_m_north = 1e7 * math.degrees(1.0 / m)
-        self.e7_per_m_east = 1e7 * math.degrees(1.0 / (n * math.cos(math.radians(origin.lat_deg))))
-        self.lat0_e7 = origin.lat_deg * 1e7
-        self.lon0_e7 = origin.lon_deg * 1e7
-        self.alt0_mm = round(origin.alt_m * 1000.0)
-
-    def encode(self, north: float, east: float, down: float) -> tuple[int, int, int, int]:
-        """(lat_e7, lon_e7, alt_mm, relative_alt_mm) of a position (m) in E; ValueError beyond
-        +-90 deg latitude, +-180 deg longitude or the int32 mm altitude."""
-        rel_mm = round(-down * 1000.0)
-        lat_e7 = round(self.lat0_e7 + north * self.e7_per_m_north)
-        lon_e7 = round(self.lon0_e7 + east * self.e7_per_m_east)
-        alt_mm = self.alt0_mm + rel_mm
-        if abs(lat_e7) > 900_000_000 or abs(lon_e7) > 1_800_000_000 or abs(alt_mm) >= 2**31:
-            raise ValueError(f"position {[north, east, down]} m is outside the geodetic range")
-        return lat_e7, lon_e7, alt_mm, rel_mm
-
-    def north_east(self, lat_e7: int, lon_e7: int) -> tuple[float, float]:
-        """The inverse for the horizontal position (m north, m east)."""
-        return (
-            (lat_e7 - self.lat0_e7) / self.e7_per_m_north,
-            (lon_e7 - self.lon0_e7) / self.e7_per_m_east,
-        )
 
 
 def _vec3(name: str, value: Iterable[float] | Array) -> Array:
@@ -229,7 +170,7 @@ class StateCodec:
         saturated: velocity components encode clipped to the int16 cm/s range, cumulative.
     """
 
-    def __init__(self, origin: Origin | _GeodeticOrigin) -> None:
+    def __init__(self, origin: Origin) -> None:
         self.origin = origin
         self.counters = DecodeCounters()
         self.saturated = 0

@@ -113,6 +113,14 @@ def add_error(truth: Array, error: Array) -> Array:
 # ---------------------------------------------------------------------------------------------
 # Parameters
 
+GNSS_VERTICAL_RATIO = 2.0
+"""Vertical over horizontal GNSS position error (both the Gauss-Markov and the white sigmas).
+GNSS vertical error is about twice the horizontal: SwarmLab's GPS model (lis-epfl/swarmlab)
+uses 0.4 m vertical against 0.21 m per horizontal axis (1.9), and a Pixhawk with a u-blox NEO-M8N
+is described as about 2.5 m CEP horizontal and 5 m vertical."""
+
+_WHITE_SIGMA_M = 0.3  # the default white_sigma_m (its vertical counterpart scales it)
+
 
 @dataclass(frozen=True)
 class GpsParams:
@@ -131,8 +139,9 @@ class GpsParams:
             default sigma_h it adds 4 % to the error variance (total 1.53 m per axis), so the
             total stays in the §4.4 range, and it gives a differentiated position a realistic
             (non-smooth) high-frequency content.
-        white_vertical_sigma_m: white position noise per fix, vertical, m; the same 2:1
-            vertical/horizontal ratio as the GM sigmas [U].
+        white_vertical_sigma_m: white position noise per fix, vertical, m; the same
+            vertical/horizontal ratio as the GM sigmas, :data:`GNSS_VERTICAL_RATIO` [U] (the
+            scenario's ``environment.gps`` applies it to a ``white_sigma_m`` it is given).
         velocity_sigma_mps: white velocity noise per fix, horizontal, per axis, m/s. Facts §4.4:
             0.05 m/s (u-blox M8 datasheet; SwarmLab).
         vertical_velocity_sigma_mps: white velocity noise per fix, vertical, m/s. Facts §4.4:
@@ -147,8 +156,8 @@ class GpsParams:
     position_sigma_m: float = 1.5
     vertical_sigma_m: float = 3.0
     correlation_time_s: float = 300.0
-    white_sigma_m: float = 0.3
-    white_vertical_sigma_m: float = 0.6
+    white_sigma_m: float = _WHITE_SIGMA_M
+    white_vertical_sigma_m: float = GNSS_VERTICAL_RATIO * _WHITE_SIGMA_M
     velocity_sigma_mps: float = 0.05
     vertical_velocity_sigma_mps: float = 0.1
     latency_s: float = 0.12

@@ -1,0 +1,155 @@
+"""The assembler of ``plant: jsbsim``: JSBSim X8s under the FBWA autopilot, the Sec. VI middle
+loop and the law, behind a virtual leader or a leader X8 flying its path under L1 guidance.
+
+Firing order per control tick: leader signals, agents (fleet state -> the law's states), wind,
+sensing (ideal, or GNSS + network + sensing), control (eqs. (6)-(14)), middle loop (Sec. VI),
+leader guidance, recorder, and the FBWA (the Python one at the autopilot rate, or the RC decoder
+of the FBWA that flies inside each FDM). Each aircraft starts trimmed for straight level flight
+at its initial speed, heading and altitude; its JSBSim random seed is spawned from the scenario
+seed (one per aircraft).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from testbed import bus as keys
+from testbed.assembly import Parts, recorder_columns
+from testbed.assembly.environment import environment_sensing, wind_block
+from testbed.blocks import FormationControlBlock, IdealSensingBlock, Recorder, VirtualLeaderBlock
+from testbed.seeds import int_seeds
+
+
+def assemble(built: Any, keep_series: bool = True) -> Parts:
+    """The parts of an aircraft run of a built scenario."""
+    from testbed.aircraft_blocks import AircraftAgentsBlock, MiddleLoopBlock
+    from testbed.assembly.params import fbwa_params
+    from testbed.assembly.params import origin as origin_of
+    from testbed.autopilot.fbwa_block import FBWABlock, RcInputBlock
+    from testbed.autopilot.fbwa_jsbsim import ENGAGED, PWM
+    from testbed.autopilot.middle_loop import MiddleLoop
+    from testbed.build import aircraft_dirs
+    from testbed.plants.aircraft_fleet import AircraftFleet
+    from testbed.plants.jsbsim_aircraft import JSBSimAircraft, Trim, start_trimmed
+
+    sc = built.scenario
+    dt = sc.dt_s
+    origin = origin_of(sc.origin)
+    fbwa = fbwa_params(sc.autopilot.params)  # one set for every FBWA, PWM mapping and guidance
+    rc_initial = (fbwa.RC_TRIM_US, fbwa.RC_TRIM_US, fbwa.RC_MIN_US)  # sticks centred, throttle 0
+    seeds = int_seeds(sc.seed, "fdm.followers", len(sc.agents))
+    dirs = aircraft_dirs(sc, built.source)
+    systems = fbwa_systems(sc)
+    trims: dict[tuple[str, float, float], Trim] = {}
+    fleet = []
+    for k, agent in enumerate(sc.agents):
+        a = JSBSimAircraft(agent.aircraft, dt, seeds[k], origin, dirs, systems)
+        altitude = origin.alt_m - agent.initial.position_m[2]
+        key = (agent.aircraft, agent.initial.speed_mps, altitude)
+        if key not in trims:
+            trims[key] = a.trim(agent.initial.speed_mps, altitude)
+        heading = float(np.radians(agent.initial.heading_deg))
+        start_trimmed(a, trims[key], np.asarray(agent.initial.position_m), heading)
+        fleet.append(a)
+    control = sc.period_ticks(sc.rates_hz.control)
+    autopilot_hz = sc.autopilot_hz
+    n = len(fleet)
+    flying_leader = sc.leader.kind == "aircraft"
+    leader_blocks: list = [VirtualLeaderBlock(built.leader, control)]
+    frame_keys: tuple[str, ...] = (keys.RC_FRAMES,)
+    if flying_leader:
+        leader_blocks = _aircraft_leader(built, fleet, origin, dirs, control, systems)
+        frame_keys = (keys.RC_FRAMES, keys.RC_FRAMES_LEADER)
+    sensing: list = [IdealSensingBlock(built.graph, control)]
+    handles: dict[str, Any] = {}
+    if not sc.environment.ideal_sensing:
+        virtual = None if flying_leader else built.leader
+        truth = flying_leader and sc.leader.signals == "truth"
+        sensing, handles = environment_sensing(
+            built, control, virtual, leader_truth=truth, truth_key=keys.AIRCRAFT, aircraft=True
+        )
+    wind = wind_block(built, fleet, n, sc.period_ticks(sc.wind_hz))
+    head = [
+        *leader_blocks[:1],
+        AircraftAgentsBlock(control, n, flying_leader=flying_leader),
+        *([wind] if wind is not None else []),
+        *sensing,
+        FormationControlBlock(built.law(), control),
+        MiddleLoopBlock(MiddleLoop(n, 1.0 / sc.rates_hz.control, fbwa=fbwa), control, n),
+        *leader_blocks[1:],
+    ]
+    recorder = Recorder(built.d, control, sc.n_ticks // control + 1, sc.rates_hz.physics,
+                        keep_series, columns=recorder_columns(head))  # fmt: skip
+    if systems:  # the FBWA flies inside the FDMs; only the frames are decoded here
+        autopilot: Any = RcInputBlock(n + flying_leader, control, rc_initial, frame_keys=frame_keys)
+    else:
+        ticks = sc.period_ticks(autopilot_hz)
+        autopilot = FBWABlock(n + flying_leader, ticks, autopilot_hz, fbwa, rc_initial, frame_keys)
+    ids = [a.id for a in sc.agents] + (["leader"] if flying_leader else [])
+    plant = AircraftFleet(fleet, ids, pwm_properties=(ENGAGED, *PWM) if systems else ())
+    handles["fleet"] = plant
+    handles["fleet.properties"] = fleet
+    blocks = [*head, recorder, autopilot]
+    return Parts(sc.rates_hz.physics, sc.n_ticks, plant, blocks, recorder, handles)
+
+
+def fbwa_systems(sc: Any) -> tuple[str, ...]:
+    """The JSBSim systems every aircraft of scenario ``sc`` flies with: the FBWA of
+    :mod:`testbed.autopilot.fbwa_jsbsim` with ``autopilot.params`` for ``autopilot.fbwa:
+    jsbsim``, else none."""
+    from testbed.assembly.params import fbwa_params
+    from testbed.autopilot.fbwa_jsbsim import fbwa_system_xml
+
+    if sc.autopilot.fbwa != "jsbsim":
+        return ()
+    params = fbwa_params(sc.autopilot.params)
+    return (fbwa_system_xml(params, sc.rates_hz.physics, sc.autopilot_hz),)
+
+
+def _aircraft_leader(built: Any, fleet: list, origin: Any, dirs: Any, control: int,
+                     systems: tuple[str, ...] = ()) -> list:  # fmt: skip
+    """Append the leader X8 to ``fleet`` (last), started trimmed at the start of its path, and
+    return its blocks (signals for the followers first, guidance after)."""
+    from testbed.aircraft_blocks import AircraftLeaderBlock, LeaderGuidanceBlock
+    from testbed.assembly.params import fbwa_params
+    from testbed.autopilot.leader_guidance import (
+        LeaderGuidance,
+        LeaderGuidanceParams,
+        PathL1,
+        WaypointL1,
+        rectangle_waypoints,
+    )
+    from testbed.leaders.estimator import FdmLeaderSignals, LeaderEstimator
+    from testbed.plants.jsbsim_aircraft import JSBSimAircraft, start_trimmed
+    from testbed.scenario import RectanglePath, WaypointsPath
+
+    sc = built.scenario
+    spec = sc.leader
+    path = spec.path
+    a = JSBSimAircraft(spec.aircraft, sc.dt_s, int_seeds(sc.seed, "fdm.leader", 1)[0], origin,
+                       dirs, systems)  # fmt: skip
+    trim = a.trim(path.speed_mps, origin.alt_m + path.altitude_m)
+    start = built.leader.sample(0.0)
+    heading = float(np.arctan2(start.q_g_dot[0, 1], start.q_g_dot[0, 0]))
+    start_trimmed(a, trim, start.q_g[0], heading)
+    index = len(fleet)
+    fleet.append(a)
+    T = 1.0 / sc.rates_hz.control
+    params = LeaderGuidanceParams(roll_limit_rad=float(np.radians(spec.roll_limit_deg)))
+    if isinstance(path, RectanglePath):
+        corners = rectangle_waypoints(path.length_m, path.width_m, path.center_m, path.clockwise)
+        lateral: WaypointL1 | PathL1 = WaypointL1(corners, params)
+    elif isinstance(path, WaypointsPath):
+        lateral = WaypointL1(np.asarray(path.points_m, dtype=float), params)
+    else:  # circle, figure-eight: follow the lines and arcs themselves
+        lateral = PathL1(built.leader.segments(), params)
+    guidance = LeaderGuidance(lateral, path.altitude_m, path.speed_mps, trim.theta,
+                              trim.throttle, T, params)  # fmt: skip
+    if spec.signals == "truth":
+        signals = AircraftLeaderBlock(index, control, FdmLeaderSignals(T), fdm=a)
+    else:
+        signals = AircraftLeaderBlock(index, control, LeaderEstimator(T, spec.estimator_tau_s))
+    fbwa = fbwa_params(sc.autopilot.params)  # the leader's stick mapping is its FBWA's
+    return [signals, LeaderGuidanceBlock(guidance, index, control, fbwa)]
