@@ -146,29 +146,80 @@ def build(scenario: Scenario, source: str, node: yaml.Node | None = None) -> Bui
     v = np.zeros((n, m))
     v[:, 0] = 1.0
 
-    warnings: list[str] = []
+    found: list[tuple[str, str]] = []  # (id of scenario.WARNING_IDS, message)
     env = scenario.environment
     unused = [k for k in ("wind", "airspeed") if getattr(env, k) is not None]
     air = plant_kind(scenario.plant).aircraft
     if unused and not air:
-        warnings.append(
+        found.append(("unused_environment",
             f"environment.{' and environment.'.join(unused)} ignored: the unicycle plant has no "
-            "air (its speed is the law's speed model)"
-        )
+            "air (its speed is the law's speed model)",
+        ))  # fmt: skip
     if scenario.leader.kind == "aircraft" and not air:
-        warnings.append(
+        found.append(("virtual_leader",
             "leader.kind is aircraft but the plant is unicycle: the leader flies its path as a "
-            "virtual leader (analytic motion)"
-        )
+            "virtual leader (analytic motion)",
+        ))  # fmt: skip
     if not np.any(alpha > 0):
-        warnings.append(
+        found.append(("no_leader_gain",
             "every alpha_i is 0: no agent measures the leader's position, so only (O1) and (O2) "
-            "can hold; the shape forms but its offset from the leader is not controlled (O3)"
-        )
+            "can hold; the shape forms but its offset from the leader is not controlled (O3)",
+        ))  # fmt: skip
     env_lo, env_hi = leader.speed_envelope(d, scenario.duration_s)
     checks = check_proposition1(graph, alpha, gains.nu2, lows, highs, env_lo, env_hi)
-    warnings.extend(c.message() for c in checks if not c.guaranteed)
+    prop1 = proposition1_warning(checks)
+    if prop1 is not None:
+        found.append(("proposition1", prop1))
+    ignore = set(scenario.warnings.ignore)
+    warnings = [message for wid, message in found if wid not in ignore]
     return Built(scenario, graph, d, gains, leader, q0, s0, R0, v, checks, warnings, source)
+
+
+def _agents(checks: list[A1Check], limit: int = 6) -> str:
+    """'uav1, uav2' (at most ``limit`` names, then 'and N more')."""
+    names = [c.agent for c in checks]
+    if len(names) <= limit:
+        return ", ".join(names)
+    return f"{', '.join(names[:limit])} and {len(names) - limit} more"
+
+
+def _span(values: list[float]) -> str:
+    """'155' when all are equal (to 4 digits), else '14.84 to 18'."""
+    lo, hi = f"{min(values):.4g}", f"{max(values):.4g}"
+    return lo if lo == hi else f"{lo} to {hi}"
+
+
+def proposition1_warning(checks: list[A1Check]) -> str | None:
+    """One line for every agent Proposition 1 cannot guarantee (A1) for, or None.
+
+    Agents whose feedback bound (||alpha_i|| + sum_j ||beta_ij||) sup||rho|| reaches the margin
+    kappa_i are summarised by the ranges of both; agents whose leader-induced speed leaves the
+    speed limits (kappa_i <= 0) by the envelope. Per-agent figures: ``Built.a1_checks``.
+    """
+    bad = [c for c in checks if not c.guaranteed]
+    if not bad:
+        return None
+    gains = [c for c in bad if c.kappa_mps > 0]
+    outside = [c for c in bad if c.kappa_mps <= 0]
+    parts = []
+    if gains:
+        parts.append(
+            ("" if not outside else f"for {_agents(gains)}, ")
+            + "(||alpha|| + sum ||beta||) sup||rho|| = "
+            f"{_span([c.gain_bound_mps for c in gains])} m/s >= kappa = "
+            f"{_span([c.kappa_mps for c in gains])} m/s"
+        )
+    if outside:
+        lo = min(c.envelope_mps[0] for c in outside)
+        hi = max(c.envelope_mps[1] for c in outside)
+        parts.append(
+            f"for {_agents(outside)}, the leader-induced speed ||q_g_dot + R_g_dot d_i|| spans "
+            f"[{lo:.3g}, {hi:.3g}] m/s, not inside the speed limits"
+        )
+    return (
+        f"Proposition 1 does not guarantee (A1) for {_agents(bad)}: {'; '.join(parts)} "
+        "(sufficient, not necessary; warnings: {ignore: [proposition1]} silences this)"
+    )
 
 
 def load_and_build(

@@ -25,7 +25,8 @@ entry                 value
 ``estimate.airspeed`` (n,) m/s: each follower's pitot airspeed (absent without a sensor model)
 ``law``               :class:`~testbed.formation.LawOutput` of eqs. (6)-(14), held
 ``command``           tuple (u (n,) m/s, Omega (n, m, m) rad/s): eqs. (13)-(14) for the plant
-``law.setpoints``     tuple (p_d, p_d_dot, s_d): what the middle loop follows (checked finite)
+``law.setpoints``     tuple (p_d, p_d_dot, s_d) of ``law``: the part checked finite (zeta has
+                      NaN rows by design where alpha_i = 0)
 ``middle_loop``       :class:`~testbed.autopilot.middle_loop.MiddleLoopOutput` (Sec. VI)
 ``rc.frames``         list of n RC_CHANNELS_OVERRIDE frames (bytes), the followers'
 ``rc.frames.leader``  list of one frame (bytes or None), the flying leader's

@@ -1,4 +1,4 @@
-"""The ``testbed`` command line (contract in DESIGN.md).
+"""The ``testbed`` command line (the commands in README.md; the layers in docs/architecture.md).
 
 Exit codes: 0 success; 1 a run ended badly (crashed, diverged); 2 bad input (scenario, arguments).
 Bad input never prints a traceback: one line ``error: FILE:LINE: FIELD: MESSAGE``.
@@ -110,34 +110,175 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("run_dir", type=Path, help="a run directory (with timeseries.parquet)")
     plot.add_argument("--out", type=Path, help="folder for the PNGs (default RUN_DIR/plots)")
 
-    val = sub.add_parser("validate", help="check scenarios without running them")
-    val.add_argument("scenarios", nargs="+", help="YAML files or shipped scenario names")
+    val = sub.add_parser("validate", help="check scenarios and sweeps without running them")
+    val.add_argument("scenarios", nargs="+",
+                     help="YAML files (scenarios or sweeps, told apart by their keys) or shipped "
+                     "scenario or sweep names")  # fmt: skip
     val.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE")
+    val.add_argument("--sweep", metavar="FILE",
+                     help="also check every run this sweep makes of each scenario (as testbed "
+                     "batch SCENARIO --sweep FILE would, without running)")  # fmt: skip
+
+    sub.add_parser("list", help="the shipped scenarios, sweeps and aircraft, one line each")
     return p
 
 
 def _warn(messages: list[str], source: str) -> None:
+    """Print each warning as ``warning: SOURCE: MESSAGE`` on stderr (build.py gives one line per
+    kind: Proposition 1's covers every agent it cannot guarantee (A1) for)."""
     for msg in messages:
         print(f"warning: {source}: {msg}", file=sys.stderr)
 
 
+MAX_ERRORS = 20
+"""The most ``error:`` lines ``testbed validate`` prints for one file."""
+
+
+def _print_errors(exc: ScenarioError) -> None:
+    """Every problem of ``exc`` on its own ``error:`` line, at most :data:`MAX_ERRORS`."""
+    problems = exc.problems or (exc,)
+    for problem in problems[:MAX_ERRORS]:
+        print(f"error: {problem}", file=sys.stderr)
+    if len(problems) > MAX_ERRORS:
+        print(f"error: {exc.source}: and {len(problems) - MAX_ERRORS} more problems",
+              file=sys.stderr)  # fmt: skip
+
+
+SWEEP_KEYS = ("grid", "zip", "random", "seeds")
+SCENARIO_KEYS = ("duration_s", "plant", "leader", "agents")
+
+
+def _sweep_path(name: str) -> Path | None:
+    """The sweep file ``name`` means, or None when it means a scenario.
+
+    A name that is not a file is a shipped sweep when no shipped scenario has it. A file is told
+    by its top-level keys: any of a scenario's required keys (:data:`SCENARIO_KEYS`) make it a
+    scenario; else any of ``grid``, ``zip``, ``random``, ``seeds`` a sweep; else it is a
+    scenario when its other keys (besides ``name`` and ``description``) are all scenario
+    fields, and a sweep otherwise. A file that does not read as a YAML mapping is left to the
+    scenario checks to report.
+    """
+    from testbed.batch.sweep import shipped_sweeps
+    from testbed.scenario import Scenario, is_path_like, load_yaml, shipped_scenarios
+
+    if not is_path_like(name):
+        if (shipped_scenarios() / f"{name}.yaml").is_file():
+            return None
+        sweep = shipped_sweeps() / f"{name}.yaml"
+        return sweep if sweep.is_file() else None
+    try:
+        data, _ = load_yaml(Path(name))
+    except ScenarioError:
+        return None
+    if not isinstance(data, dict):
+        return None
+    keys = set(data)
+    if keys & set(SCENARIO_KEYS):
+        return None
+    if keys & set(SWEEP_KEYS):
+        return Path(name)
+    rest = keys - {"name", "description"}
+    return None if rest and rest <= set(Scenario.model_fields) else Path(name)
+
+
+def _validate_sweep(path: Path) -> bool:
+    """Check one sweep file on its own (:func:`testbed.batch.sweep.load_sweep`)."""
+    from testbed.batch.sweep import load_sweep
+
+    try:
+        sweep = load_sweep(path)
+    except ScenarioError as exc:
+        _print_errors(exc)
+        return False
+    seeds = f" x {sweep.seeds} seeds" if sweep.seeds else ""
+    print(f"ok: {path}: sweep '{sweep.name}', {len(sweep)} points{seeds}, paths "
+          f"{', '.join(sweep.paths)}")  # fmt: skip
+    return True
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
+    """``testbed validate``: check scenarios and sweeps; every problem of a file is an
+    ``error:`` line (exit 2 when any), warnings are ``warning:`` lines (exit 0)."""
+    from testbed.batch.sweep import expand, load_sweep
+
+    sweep = None
+    if args.sweep is not None:
+        try:
+            sweep = load_sweep(args.sweep)
+        except ScenarioError as exc:
+            _print_errors(exc)
+            return EXIT_BAD_INPUT
     code = EXIT_OK
     for name in args.scenarios:
+        sweep_file = _sweep_path(name)
+        if sweep_file is not None:
+            code = code if _validate_sweep(sweep_file) else EXIT_BAD_INPUT
+            continue
         try:
             built = load_and_build(name, args.overrides)
+            specs = expand([name], sweep, None, args.overrides) if sweep is not None else []
         except ScenarioError as exc:
-            print(f"error: {exc}", file=sys.stderr)
+            _print_errors(exc)
             code = EXIT_BAD_INPUT
             continue
-        source = str(resolve_scenario_path(name))
+        source = built.source
         _warn(built.warnings, source)
         sc = built.scenario
+        runs = f", sweep '{sweep.name}': {len(specs)} runs" if sweep is not None else ""
         print(
             f"ok: {source}: '{sc.name}', plant {sc.plant}, m = {sc.dimension}, "
-            f"{len(sc.agents)} agents, {len(sc.formation.edges)} edges, {sc.duration_s:g} s"
+            f"{len(sc.agents)} agents, {len(sc.formation.edges)} edges, {sc.duration_s:g} s{runs}"
         )
     return code
+
+
+def _description(path: Path) -> str:
+    """The ``description`` of a scenario or sweep file, on one line ('' without one)."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        return f"(cannot read: {type(exc).__name__})"
+    text = data.get("description", "") if isinstance(data, dict) else ""
+    return " ".join(str(text).split())
+
+
+def _aircraft_description(xml: Path) -> str:
+    """The ``<fileheader><description>`` of a JSBSim model, on one line."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        node = ET.parse(xml).getroot().find("fileheader/description")
+    except (OSError, ET.ParseError) as exc:
+        return f"(cannot read: {type(exc).__name__})"
+    return " ".join((node.text or "").split()) if node is not None else ""
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    """``testbed list``: the shipped scenarios, sweeps and aircraft, each with one line."""
+    from testbed.batch.sweep import shipped_sweeps
+    from testbed.data_files import installed_folder, origin_of
+    from testbed.scenario import shipped_scenarios
+
+    folder = shipped_scenarios()
+    aircraft = installed_folder("aircraft")
+    groups = [
+        (f"scenarios (testbed run NAME; {folder}, {origin_of(folder)})",
+         [(p.stem, _description(p)) for p in sorted(folder.glob("*.yaml"))]),
+        (f"sweeps (testbed batch SCENARIO --sweep NAME; {shipped_sweeps()})",
+         [(p.stem, _description(p)) for p in sorted(shipped_sweeps().glob("*.yaml"))]),
+        (f"aircraft (agents[].aircraft: NAME; {aircraft})",
+         [(d.name, _aircraft_description(d / f"{d.name}.xml")) for d in sorted(aircraft.iterdir())
+          if (d / f"{d.name}.xml").is_file()]),
+    ]  # fmt: skip
+    for k, (title, rows) in enumerate(groups):
+        print(("\n" if k else "") + title)
+        width = max((len(name) for name, _ in rows), default=0)
+        for name, text in rows:
+            default = " (default)" if k == 0 and name == DEFAULT_SCENARIO else ""
+            print(f"  {name:<{width}}  {text}{default}".rstrip())
+    return EXIT_OK
 
 
 def _default_out(name: str) -> Path:
@@ -345,6 +486,7 @@ def main(argv: list[str] | None = None) -> int:
     handlers = {
         "run": cmd_run,
         "validate": cmd_validate,
+        "list": cmd_list,
         "plot": cmd_plot,
         "batch": cmd_batch,
         "regress": cmd_regress,

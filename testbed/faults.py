@@ -17,7 +17,7 @@ control tick at or after start_s and ends at the first one at or after end_s. Wh
 ``elevon_stuck``    one elevon actuator of each agent holds where it is (JSBSim fail_stuck)
 ``motor_failure``   the throttle actuator fails to zero (JSBSim fail_zero): no power
 ``gust``            a 1-cosine gust over the window on the whole wind field (wired into the
-                    wind model by the runner)
+                    wind model by the assembly, testbed.assembly.environment)
 ``nan``             the named block's outputs become NaN from start_s (:class:`NanInjector`); the
                     loop's finite check ends the run ``diverged`` on that tick
 ==================  ============================================================================
@@ -172,7 +172,8 @@ class FaultBlock:
     at_end = False
     inputs = ()
     outputs = ()
-    handles = ("gps.receiver", "network", "fleet")
+    handles = ()
+    optional_handles = ("gps.receiver", "network", "fleet")  # the ones the run has
 
     def __init__(
         self,
@@ -285,6 +286,7 @@ class NanInjector:
         self.outputs = tuple(block.outputs)
         self.checked = tuple(getattr(block, "checked", ()))
         self.handles = tuple(getattr(block, "handles", ()))
+        self.optional_handles = tuple(getattr(block, "optional_handles", ()))
         if callable(getattr(block, "report", None)):
             self.report = block.report
 

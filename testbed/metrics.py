@@ -59,6 +59,32 @@ def interagent_rms(zeta_sq_sum: Array, zeta_sum: Array, n: int) -> float | None:
     return float(np.sqrt(max(float(np.mean(pair_sq)) / pairs, 0.0)))
 
 
+STEADY_MIN_SAMPLES = 10
+"""The fewest samples the steady window (t >= ``metrics.steady_after_s``) needs for an RMS."""
+STEADY_MIN_SPAN_S = 1.0
+"""The shortest time (s) from its first to its last sample the steady window needs."""
+
+
+def steady_window(t: Array, steady_after_s: float) -> tuple[NDArray[np.bool_], str | None]:
+    """The samples of the steady window, and why it is too short for an RMS (None: it is not).
+
+    Too short: fewer than :data:`STEADY_MIN_SAMPLES` samples, or less than
+    :data:`STEADY_MIN_SPAN_S` between its first and last (an RMS over the run's last sample
+    alone is that sample, not a steady figure). The message is the summary's warning.
+    """
+    steady = t >= steady_after_s
+    n = int(np.count_nonzero(steady))
+    span = float(t[steady][-1] - t[steady][0]) if n else 0.0
+    if n >= STEADY_MIN_SAMPLES and span >= STEADY_MIN_SPAN_S:
+        return steady, None
+    end = float(t[-1]) if len(t) else 0.0
+    return steady, (
+        f"metrics.steady_after_s = {steady_after_s:g} s leaves {n} sample{'' if n == 1 else 's'} "
+        f"over {span:g} s of a run that ends at {end:g} s (at least {STEADY_MIN_SAMPLES} over "
+        f"{STEADY_MIN_SPAN_S:g} s needed): rms_position_error_steady_m is null"
+    )
+
+
 def agent_metrics(
     t: Array,
     zeta_norm: Array,
@@ -68,12 +94,15 @@ def agent_metrics(
     threshold_m: float,
     steady_after_s: float,
 ) -> dict[str, float | int | None]:
-    """The per-agent summary fields of the run-directory contract for one agent (arrays (K,))."""
-    steady = t >= steady_after_s
+    """The per-agent summary fields of the run-directory contract for one agent (arrays (K,)).
+
+    ``rms_position_error_steady_m`` is None when the steady window is too short
+    (:func:`steady_window`)."""
+    steady, too_short = steady_window(t, steady_after_s)
     outside = (s <= s_low) | (s >= s_high)
     return {
         "rms_position_error_m": float(rms(zeta_norm)),
-        "rms_position_error_steady_m": float(rms(zeta_norm[steady])) if steady.any() else None,
+        "rms_position_error_steady_m": None if too_short else float(rms(zeta_norm[steady])),
         "final_position_error_m": float(zeta_norm[-1]),
         "converged_at_s": converged_at(t, zeta_norm, threshold_m),
         "first_within_threshold_s": first_within(t, zeta_norm, threshold_m),

@@ -41,8 +41,8 @@ from testbed import __version__
 from testbed.errors import ScenarioError
 
 if TYPE_CHECKING:
-    from testbed.blocks import Recorder
     from testbed.build import Built
+    from testbed.recorder import Recorder
     from testbed.runner import RunOutput
     from testbed.scenario import Scenario
     from testbed.telemetry.session import TelemetryOptions

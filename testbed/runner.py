@@ -7,15 +7,20 @@ The summary is the ``summary.json`` of the run-directory contract (schema ``test
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from testbed import __version__
 from testbed.assembly import assemble
-from testbed.blocks import Recorder
 from testbed.build import Built
-from testbed.metrics import agent_metrics, interagent_rms, rms
+from testbed.metrics import agent_metrics, interagent_rms, rms, steady_window
+from testbed.recorder import Recorder
+from testbed.scenario import Scenario
 from testbed.sim import Report, RunResult, Simulation
 
 SUMMARY_SCHEMA = "testbed.summary/1"
@@ -66,6 +71,38 @@ class _ProgressBar:
         self.bar.close()
 
 
+class _ProgressLines:
+    """Progress for a log (stderr not a terminal: a file, CI, nohup): one line every
+    :attr:`interval_s` of wall time, ``NAME: 120/600 sim s, 24x real time, 10 s elapsed``, to
+    stderr; none for a run shorter than that. The wall clock is for display only."""
+
+    interval_s = 10.0
+    """Wall-clock seconds between lines."""
+
+    def __init__(self, name: str, duration_s: float, physics_hz: float, start: float) -> None:
+        self.name = name
+        self.duration_s = duration_s
+        self.physics_hz = physics_hz
+        self.start = start
+        self.ticks = 0
+        self._shown = start
+
+    def update(self, ticks: int) -> None:
+        self.ticks += ticks
+        now = time.perf_counter()
+        if now - self._shown < self.interval_s:
+            return
+        self._shown = now
+        sim_s = self.ticks / self.physics_hz
+        elapsed = now - self.start
+        print(f"{self.name}: {sim_s:.0f}/{self.duration_s:.0f} sim s, "
+              f"{sim_s / max(elapsed, 1e-9):.0f}x real time, {elapsed:.0f} s elapsed",
+              file=sys.stderr, flush=True)  # fmt: skip
+
+    def close(self) -> None:
+        """Nothing to clear: the lines stay in the log."""
+
+
 def run_built(
     built: Built,
     keep_series: bool = True,
@@ -83,9 +120,10 @@ def run_built(
         telemetry.attach(sim, recorder, run_name)
     bar = None
     start = time.perf_counter()
-    if progress:
-        bar = _ProgressBar(built.scenario.name, built.scenario.duration_s,
-                           built.scenario.rates_hz.physics, start)  # fmt: skip
+    if progress:  # a bar on a terminal, else periodic lines (a log has no use for a bar)
+        kind = _ProgressBar if sys.stderr.isatty() else _ProgressLines
+        bar = kind(built.scenario.name, built.scenario.duration_s,
+                   built.scenario.rates_hz.physics, start)  # fmt: skip
     summary = None
     try:
         try:
@@ -187,8 +225,15 @@ def summarise(built: Built, result: RunResult, rec: Recorder, wall_s: float) -> 
             ),
         },
         "blocks": result.fire_counts,
-        "warnings": list(built.warnings),
+        "warnings": list(built.warnings) + _run_warnings(sc, t),
     }
+
+
+def _run_warnings(sc: Scenario, t: NDArray[np.float64]) -> list[str]:
+    """Warnings only the run can tell (a steady window too short for an RMS), less those the
+    scenario's ``warnings.ignore`` silences."""
+    too_short = steady_window(t, sc.metrics.steady_after_s)[1]
+    return [too_short] if too_short and "steady_window" not in sc.warnings.ignore else []
 
 
 WALL_CLOCK_FIELDS = ("wall_time_s", "real_time_factor")

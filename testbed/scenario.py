@@ -19,7 +19,16 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, create_model
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    ValidationError,
+    create_model,
+    model_serializer,
+)
 
 from testbed.assembly.registry import PLANTS, plant_kind
 from testbed.autopilot.fbwa import FBWAParams
@@ -340,7 +349,8 @@ class GpsSpec(_Model):
     0.05 m/s, 120 ms lag. ``white_vertical_sigma_m`` left out is ``GNSS_VERTICAL_RATIO`` (2) x
     ``white_sigma_m``. ``estimator``: ``ins`` (an EKF-like GNSS-aided inertial estimate: truth
     plus the newest fix's error, no latency lag) or ``gnss`` (the fix dead-reckoned at its own
-    velocity: the velocity lags by the latency); see :class:`testbed.sensing_blocks.StateSource`.
+    velocity: the velocity lags by the latency); see
+    :class:`testbed.environment.sensing.StateSource`.
     Converted by :func:`testbed.assembly.params.gps_params`."""
 
     position_sigma_m: Sigma = _GPS["position_sigma_m"]
@@ -506,7 +516,7 @@ class Autopilot(_Model):
     Python block those published before it (1/120 s older), and its updates fall one physics
     tick later. ``params``: the FBWA's parameters (ArduPlane names), each defaulting to
     :class:`testbed.autopilot.fbwa.FBWAParams`; the same values reach either FBWA, the middle
-    loop's PWM mapping and the leader's guidance."""
+    loop (its PWM mapping and airspeed range) and the leader's guidance."""
 
     fbwa: Literal["jsbsim", "python"] = "jsbsim"
     params: FBWAParamsSpec = FBWAParamsSpec()  # type: ignore[valid-type]
@@ -519,6 +529,19 @@ class Metrics(_Model):
     steady_after_s: NonNeg = 60.0
     recovery_hold_s: Annotated[float, BeforeValidator(_number), Field(ge=0, le=1e5)] = 10.0
     """After a fault, how long every agent must stay within the threshold to have recovered."""
+
+
+WARNING_IDS = ("proposition1", "no_leader_gain", "unused_environment", "virtual_leader",
+               "steady_window")  # fmt: skip
+"""The warnings a scenario can silence (``warnings.ignore``), as docs/scenarios.md lists them."""
+
+
+class Warnings(_Model):
+    """Warnings the scenario's author knows about: ``ignore`` names those not to print, and not
+    to put in the summary's ``warnings``. A warning only reports; silencing it changes nothing
+    else (the summary's figures stay as they are, a null stays null)."""
+
+    ignore: Annotated[list[Literal[WARNING_IDS]], Field(max_length=len(WARNING_IDS))] = []  # type: ignore[valid-type]
 
 
 # Faults: each has a window [start_s, end_s) in simulated seconds; end_s left out means to the
@@ -629,6 +652,16 @@ class Scenario(_Model):
     autopilot: Autopilot = Autopilot()
     metrics: Metrics = Metrics()
     faults: Annotated[list[Fault], Field(max_length=1000)] = []
+    warnings: Warnings = Warnings()
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> Any:
+        """Leave ``warnings`` out of dumps while it silences nothing, so the run ids of batches
+        and the run directory's ``scenario.yaml`` stay those of scenarios without the field."""
+        data = handler(self)
+        if isinstance(data, dict) and not self.warnings.ignore:
+            data.pop("warnings", None)
+        return data
 
     # Derived quantities -----------------------------------------------------------------------
 
@@ -703,22 +736,44 @@ _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
 
 
 def shipped_scenarios() -> Path:
-    """The folder of scenarios installed with the package."""
+    """The folder of shipped scenarios: the working tree's ``scenarios/`` when the working
+    directory is inside a checkout, else the installed package's
+    (:func:`testbed.data_files.data_folder`)."""
     return data_folder("scenarios")
 
 
 DEFAULT_SCENARIO = "paper_2019_rectangle"
 
 
+def shipped_names() -> list[str]:
+    """The names of the shipped scenarios (the stems of ``shipped_scenarios()/*.yaml``)."""
+    return sorted(p.stem for p in shipped_scenarios().glob("*.yaml"))
+
+
+def is_path_like(name_or_path: str) -> bool:
+    """Whether a command-line argument is meant as a file (it exists, ends in .yaml/.yml or has
+    a '/') rather than the name of a shipped scenario or sweep."""
+    path = Path(name_or_path)
+    return path.exists() or path.suffix in (".yaml", ".yml") or "/" in name_or_path
+
+
 def resolve_scenario_path(name_or_path: str | None) -> Path:
-    """A path as given, or the name of a shipped scenario (``unicycle_m3``), or the default."""
+    """A path as given, or the name of a shipped scenario (``unicycle_m3``), or the default.
+
+    Names resolve in :func:`shipped_scenarios` (the working tree's copy when run from a
+    checkout). An unknown name raises :class:`ScenarioError` listing the shipped names.
+    """
     if name_or_path is None:
         return shipped_scenarios() / f"{DEFAULT_SCENARIO}.yaml"
-    path = Path(name_or_path)
-    if path.is_file() or path.suffix in (".yaml", ".yml") or "/" in name_or_path:
-        return path
+    if is_path_like(name_or_path):
+        return Path(name_or_path)
     shipped = shipped_scenarios() / f"{name_or_path}.yaml"
-    return shipped if shipped.exists() else path
+    if shipped.is_file():
+        return shipped
+    raise ScenarioError(
+        name_or_path, None, f"no such file, and not a shipped scenario in {shipped_scenarios()} "
+        f"(shipped: {', '.join(shipped_names())}; 'testbed list' describes them)",
+    )  # fmt: skip
 
 
 def load_yaml(path: Path) -> tuple[Any, yaml.Node | None]:
@@ -767,9 +822,50 @@ def read_scenario(
         data["seed"] = seed
     if duration_s is not None:
         data["duration_s"] = duration_s
-    scenario = validate_data(data, source, node)
-    check_fields(scenario, source, node)
+    try:
+        scenario = validate_data(data, source, node)
+        check_fields(scenario, source, node)
+    except ScenarioError as exc:
+        raise blame_overrides(exc, overrides or [], data) from None
     return scenario, node
+
+
+def blame_overrides(exc: ScenarioError, overrides: list[str], data: Any) -> ScenarioError:
+    """``exc`` (and each of its ``problems``) blamed on the ``--set`` that gave the field's
+    value, when one did: "(from --set PATH=VALUE)" and no line, since the value is not in the
+    file. ``data`` is the scenario data after the overrides (agent ids -> list indices)."""
+
+    def blame(err: ScenarioError) -> ScenarioError:
+        field = err.field or ""
+        for item in reversed(overrides):  # the last override of a path is the one that counts
+            loc = _override_loc(item.split("=", 1)[0].strip(), data)
+            if field == loc or field.startswith((f"{loc}.", f"{loc}[")):
+                return ScenarioError(err.source, err.field, f"{err.message} (from --set {item})")
+        return err
+
+    out = blame(exc)
+    problems = tuple(blame(p) for p in exc.problems)
+    if out is exc and problems == exc.problems:
+        return exc
+    out.problems = problems
+    return out
+
+
+def _override_loc(path: str, data: Any) -> str:
+    """A ``--set`` path as error locations name it: ``agents.uav1.alpha`` -> ``agents[0].alpha``."""
+    here: Any = data
+    loc: list[Any] = []
+    for part in path.split("."):
+        if isinstance(here, list):
+            index = list_index(here, part)
+            if index is None:
+                return format_loc((*loc, part))
+            loc.append(index)
+            here = here[index]
+        else:
+            loc.append(part)
+            here = here.get(part) if isinstance(here, dict) else None
+    return format_loc(tuple(loc))
 
 
 def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scenario:
@@ -778,22 +874,44 @@ def load_scenario(path: str | Path, overrides: list[str] | None = None) -> Scena
 
 
 def validate_data(data: dict[str, Any], source: str, node: yaml.Node | None = None) -> Scenario:
-    """Validate plain data into a Scenario; the first pydantic error becomes a ScenarioError."""
+    """Validate plain data into a Scenario; pydantic's errors become one ScenarioError.
+
+    The error is the first problem; its ``problems`` holds every problem (one per field) when
+    there are several, for ``testbed validate`` to list (``str`` adds "(and N more problems)").
+    """
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
-        errors = exc.errors(include_url=False)
-        # Of several errors for one value (one per member of a union such as beta's scalar /
-        # per-axis / per-edge forms), the deepest location is the branch the user meant.
-        first = _clean_loc(errors[0]["loc"], data)
-        same = [e for e in errors if _clean_loc(e["loc"], data)[: len(first)] == first]
-        err = max(same, key=lambda e: len(_clean_loc(e["loc"], data)))
-        loc = _clean_loc(err["loc"], data)
-        message = _message(err)
-        more = len(errors) - len(same)
-        if more:
-            message += f" (and {more} more problem{'s' if more > 1 else ''})"
-        raise ScenarioError(source, format_loc(loc), message, line_of(node, loc)) from None
+        problems = _problems(exc.errors(include_url=False), data, source, node)
+        error = problems[0]
+        if len(problems) > 1:
+            error = ScenarioError(error.source, error.field, error.message, error.line)
+            error.problems = tuple(problems)
+        raise error from None
+
+
+def _problems(
+    errors: list[Any], data: dict[str, Any], source: str, node: yaml.Node | None
+) -> list[ScenarioError]:
+    """One ScenarioError per field pydantic rejected, in pydantic's order.
+
+    Of several errors for one value (one per member of a union such as beta's scalar / per-axis /
+    per-edge forms), the deepest location is the branch the user meant: the errors at or below
+    the first remaining one's location are one problem, reported at the deepest of them.
+    """
+    remaining = [(e, _clean_loc(e["loc"], data)) for e in errors]
+    out: list[ScenarioError] = []
+    seen: set[tuple[str, str]] = set()
+    while remaining:
+        first = remaining[0][1]
+        same = [(e, loc) for e, loc in remaining if loc[: len(first)] == first]
+        remaining = [(e, loc) for e, loc in remaining if loc[: len(first)] != first]
+        err, loc = max(same, key=lambda item: len(item[1]))
+        problem = ScenarioError(source, format_loc(loc), _message(err), line_of(node, loc))
+        if (problem.field or "", problem.message) not in seen:
+            seen.add((problem.field or "", problem.message))
+            out.append(problem)
+    return out
 
 
 def _clean_loc(loc: tuple[Any, ...], data: Any) -> tuple[Any, ...]:

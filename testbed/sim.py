@@ -13,7 +13,9 @@ present) and every entry it writes in ``outputs``; the plant names what ``publis
 written by the plant or by a block earlier in the block list (which fires earlier in the tick, or
 held from an earlier tick); no entry has two writers. A block that acts on a model outside the
 bus (a fault switching a receiver off, the wind writing FDM properties) names that object in
-``handles``: the assembly hands it over, and nothing else reaches into another block. A block
+``handles`` (``optional_handles``: used when the run has it); the assembly hands it over and
+checks that it did (:func:`testbed.assembly.faults.add_faults`), and nothing else reaches into
+another block. A block
 that contributes to the run's summary does so through its own ``report(record)`` (see
 :class:`Report`); nothing looks blocks up by type after a run. A block with ``sink = True``
 (telemetry) only reads and is left out of the summary's block counts.
@@ -177,6 +179,12 @@ def check_wiring(plant: Plant, blocks: Sequence[Block]) -> dict[str, str]:
         if b.name in names[:k]:
             raise WiringError(f"two blocks are named {b.name!r}: block names must be unique")
         outputs = _declared(b, "outputs", who)
+        for key in _declared(b, "optional_inputs", who, required=False):
+            if key not in writer and key in later and later[key] != b.name:
+                raise WiringError(
+                    f"{who} reads {key!r} (optional), which block {later[key]!r} writes after it:"
+                    " it would see the previous tick's value"
+                )
         for key in _declared(b, "inputs", who):
             if key not in writer:
                 where = (

@@ -113,3 +113,11 @@ def test_every_block_of_every_shipped_scenario_keeps_the_contract(path):
     seconds = min(built.scenario.duration_s, max(3.0, start + 1.0))
     problems = check_contract(sim, min(n_ticks, round(seconds * sim.physics_hz)))
     assert problems == [], "\n".join(problems)
+
+
+def test_an_optional_input_written_later_is_refused():
+    reader = _Block("middle_loop")
+    reader.optional_inputs = (keys.ESTIMATE_AIRSPEED,)
+    blocks = [reader, _Block("sensing", [], [keys.ESTIMATE_AIRSPEED])]
+    with pytest.raises(WiringError, match=r"previous tick's value"):
+        Simulation(10, 10, _Plant(), blocks)

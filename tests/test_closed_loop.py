@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import pytest
+from speed_step import speed_step_pole
 
-from testbed.autopilot.speed_check import speed_step_pole
 from testbed.build import load_and_build
 from testbed.runner import run_built
 from testbed.scenario import DEFAULT_SCENARIO

@@ -12,9 +12,9 @@ import pytest
 
 from testbed.assembly.environment import environment_sensing
 from testbed.build import load_and_build
+from testbed.environment.sensing import GpsBlock
 from testbed.run_dir import write_run_dir
 from testbed.runner import run_built
-from testbed.sensing_blocks import GpsBlock
 
 ZERO = (
     "environment={wind: {speed_mps: 0, turbulence: none}, "

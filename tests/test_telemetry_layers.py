@@ -19,7 +19,7 @@ import pytest
 FORBIDDEN = (
     "testbed.build",
     "testbed.runner",
-    "testbed.blocks",
+    "testbed.recorder",
     "testbed.assembly",
     "testbed.cli",
     "testbed.batch",

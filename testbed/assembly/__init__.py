@@ -38,7 +38,7 @@ class Assembly:
     """A wired run: the simulation, its recorder and the handles (name -> model object)."""
 
     simulation: Any  # testbed.sim.Simulation
-    recorder: Any  # testbed.blocks.Recorder
+    recorder: Any  # testbed.recorder.Recorder
     handles: dict[str, Any] = field(default_factory=dict)
 
 

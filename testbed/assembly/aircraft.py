@@ -18,19 +18,23 @@ import numpy as np
 from testbed import bus as keys
 from testbed.assembly import Parts, recorder_columns
 from testbed.assembly.environment import environment_sensing, wind_block
-from testbed.blocks import FormationControlBlock, IdealSensingBlock, Recorder, VirtualLeaderBlock
+from testbed.environment.sensing import IdealSensingBlock
+from testbed.formation.block import FormationControlBlock
+from testbed.leaders.blocks import VirtualLeaderBlock
+from testbed.recorder import Recorder
 from testbed.seeds import int_seeds
 
 
 def assemble(built: Any, keep_series: bool = True) -> Parts:
     """The parts of an aircraft run of a built scenario."""
-    from testbed.aircraft_blocks import AircraftAgentsBlock, MiddleLoopBlock
     from testbed.assembly.params import fbwa_params
     from testbed.assembly.params import origin as origin_of
-    from testbed.autopilot.fbwa_block import FBWABlock, RcInputBlock
+    from testbed.autopilot.fbwa_block import FBWABlock, RcInputBlock, neutral_pwm
     from testbed.autopilot.fbwa_jsbsim import ENGAGED, PWM
     from testbed.autopilot.middle_loop import MiddleLoop
+    from testbed.autopilot.middle_loop_block import MiddleLoopBlock
     from testbed.build import aircraft_dirs
+    from testbed.plants.aircraft_agents import AircraftAgentsBlock
     from testbed.plants.aircraft_fleet import AircraftFleet
     from testbed.plants.jsbsim_aircraft import JSBSimAircraft, Trim, start_trimmed
 
@@ -38,7 +42,7 @@ def assemble(built: Any, keep_series: bool = True) -> Parts:
     dt = sc.dt_s
     origin = origin_of(sc.origin)
     fbwa = fbwa_params(sc.autopilot.params)  # one set for every FBWA, PWM mapping and guidance
-    rc_initial = (fbwa.RC_TRIM_US, fbwa.RC_TRIM_US, fbwa.RC_MIN_US)  # sticks centred, throttle 0
+    rc_initial = neutral_pwm(fbwa)  # sticks centred, throttle 0
     seeds = int_seeds(sc.seed, "fdm.followers", len(sc.agents))
     dirs = aircraft_dirs(sc, built.source)
     systems = fbwa_systems(sc)
@@ -112,7 +116,6 @@ def _aircraft_leader(built: Any, fleet: list, origin: Any, dirs: Any, control: i
                      systems: tuple[str, ...] = ()) -> list:  # fmt: skip
     """Append the leader X8 to ``fleet`` (last), started trimmed at the start of its path, and
     return its blocks (signals for the followers first, guidance after)."""
-    from testbed.aircraft_blocks import AircraftLeaderBlock, LeaderGuidanceBlock
     from testbed.assembly.params import fbwa_params
     from testbed.autopilot.leader_guidance import (
         LeaderGuidance,
@@ -121,6 +124,8 @@ def _aircraft_leader(built: Any, fleet: list, origin: Any, dirs: Any, control: i
         WaypointL1,
         rectangle_waypoints,
     )
+    from testbed.autopilot.leader_guidance_block import LeaderGuidanceBlock
+    from testbed.leaders.blocks import AircraftLeaderBlock
     from testbed.leaders.estimator import FdmLeaderSignals, LeaderEstimator
     from testbed.plants.jsbsim_aircraft import JSBSimAircraft, start_trimmed
     from testbed.scenario import RectanglePath, WaypointsPath

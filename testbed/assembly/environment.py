@@ -31,8 +31,7 @@ def environment_sensing(
     ``aircraft``: the plant flies aircraft (airspeed sensors, course frames from the velocity)."""
     from testbed.assembly.params import airspeed_params, gps_params, link_params, origin
     from testbed.environment.network import ExactCodec, Network, StateCodec
-    from testbed.environment.sensors import AirspeedSensor, GpsReceiver
-    from testbed.sensing_blocks import (
+    from testbed.environment.sensing import (
         BroadcastBlock,
         EnvironmentSensingBlock,
         GpsBlock,
@@ -40,6 +39,8 @@ def environment_sensing(
         Radio,
         StateSource,
     )
+    from testbed.environment.sensors import AirspeedSensor, GpsReceiver
+    from testbed.scenario import AircraftLeaderSpec
 
     sc = built.scenario
     env = sc.environment
@@ -82,7 +83,9 @@ def environment_sensing(
         airspeed = AirspeedSensor(airspeed_params(env.airspeed), n,
                                   generators(seed("airspeed"), "airspeed", n))  # fmt: skip
     spec = sc.leader
-    tau = getattr(spec, "estimator_tau_s", 0.3)
+    # a virtual leader's followers filter its packets with the aircraft leader's default
+    default_tau = AircraftLeaderSpec.model_fields["estimator_tau_s"].default
+    tau = getattr(spec, "estimator_tau_s", default_tau)
     sensing = EnvironmentSensingBlock(
         built.graph, built.d, radio, source, airspeed, control, 1.0 / sc.rates_hz.control,
         tau, physics, extrapolate=True if net is None else net.extrapolate,
@@ -108,8 +111,8 @@ def wind_block(built: Any, fleet: list, n: int, period_ticks: int) -> Any:
         configure_jsbsim_dryden,
         wind_ned,
     )
+    from testbed.environment.wind_block import WindBlock
     from testbed.faults import FAULT_KINDS
-    from testbed.wind_blocks import WindBlock
 
     sc = built.scenario
     w = sc.environment.wind

@@ -13,7 +13,7 @@ from typing import Any
 
 from testbed.assembly import Assembly, Parts
 from testbed.faults import FAULT_KINDS, FaultBlock, NanInjector, windows
-from testbed.sim import Simulation
+from testbed.sim import Simulation, WiringError
 
 
 def add_faults(built: Any, parts: Parts) -> Assembly:
@@ -35,4 +35,10 @@ def add_faults(built: Any, parts: Parts) -> Assembly:
         )  # fmt: skip
         blocks.insert(0, block)
     sim = Simulation(parts.physics_hz, parts.n_ticks, parts.plant, blocks)
-    return Assembly(sim, parts.recorder, dict(parts.handles))
+    handles = {**parts.handles, "recorder": parts.recorder}
+    for b in blocks:  # every handle a block declares is one the assembly handed out
+        missing = [h for h in getattr(b, "handles", ()) if h not in handles]
+        if missing:
+            raise WiringError(f"block {b.name!r} acts on {missing}, which the assembly does not "
+                              f"hand out (it has: {', '.join(sorted(handles))})")  # fmt: skip
+    return Assembly(sim, parts.recorder, handles)

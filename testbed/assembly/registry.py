@@ -21,7 +21,7 @@ class PlantKind:
 
     Attributes:
         name: the scenario's ``plant`` value.
-        assembler: ``module:function`` of its assembler, ``(built, keep_series) -> Assembly``.
+        assembler: ``module:function`` of its assembler, ``(built, keep_series) -> Parts``.
         aircraft: True when it flies JSBSim aircraft (air, airspeed sensors, actuator faults,
             MAVLink tlogs, attitude plots); False for the ideal unicycle.
         dimension: the only dimension m it takes, or None for any m >= 2.

@@ -13,16 +13,14 @@ import numpy as np
 
 from testbed.assembly import Parts, recorder_columns
 from testbed.assembly.environment import environment_sensing
-from testbed.blocks import (
-    FormationControlBlock,
-    IdealSensingBlock,
-    Recorder,
-    UnicyclePlantBlock,
-    VirtualLeaderBlock,
-)
+from testbed.environment.sensing import IdealSensingBlock
 from testbed.formation import FormationLaw
+from testbed.formation.block import FormationControlBlock
 from testbed.leaders import VirtualLeader
+from testbed.leaders.blocks import VirtualLeaderBlock
 from testbed.plants.unicycle import UnicyclePlant, UnicycleState
+from testbed.plants.unicycle_block import UnicyclePlantBlock
+from testbed.recorder import Recorder
 from testbed.sim import Simulation
 
 

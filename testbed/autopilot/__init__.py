@@ -1,2 +1,3 @@
-"""Autopilots: the FBWA attitude stub (ArduPlane-like) and its RC override link (later: the
-Section VI middle loop, PID, leader guidance)."""
+"""Autopilots and guidance: the FBWA attitude autopilot (ArduPlane-like, in Python and as a
+JSBSim system) and its RC override link, the Section VI middle loop with its PID controllers, and
+the leader's L1 guidance."""

@@ -30,9 +30,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from testbed.arrays import clamp
+from testbed.units import STANDARD_GRAVITY_MPS2
 
 Array = NDArray[np.float64]
-GRAVITY_MSS = 9.80665  # AP_Math GRAVITY_MSS
+GRAVITY_MSS = STANDARD_GRAVITY_MPS2  # AP_Math GRAVITY_MSS
 
 
 @dataclass(frozen=True)

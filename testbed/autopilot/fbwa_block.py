@@ -23,6 +23,13 @@ from testbed.autopilot.rc_override import MalformedFrameError, RcOverrideDecoder
 from testbed.sim import Bus
 
 
+def neutral_pwm(params: FBWAParams | None = None) -> tuple[float, float, float]:
+    """The PWM in force before the first frame (us): roll and pitch at trim, throttle at its
+    minimum (RC_TRIM_US, RC_TRIM_US, RC_MIN_US of ``params``, default :class:`FBWAParams`)."""
+    p = params or FBWAParams()
+    return (p.RC_TRIM_US, p.RC_TRIM_US, p.RC_MIN_US)
+
+
 class RcFrames:
     """The PWM in force per aircraft, from the newest RC override frames on the bus."""
 
@@ -77,14 +84,15 @@ class FBWABlock:
         period_ticks: int,
         rate_hz: float,
         params: FBWAParams | None = None,
-        initial_pwm: tuple[float, float, float] = (1500.0, 1500.0, 1000.0),
+        initial_pwm: tuple[float, float, float] | None = None,
         frame_keys: tuple[str, ...] = (keys.RC_FRAMES,),
     ) -> None:
-        """``frame_keys`` as :class:`RcFrames`."""
+        """``frame_keys`` as :class:`RcFrames`; ``initial_pwm`` (us) defaults to
+        :func:`neutral_pwm` of ``params``."""
         self.period_ticks = period_ticks
         self.inputs = (*frame_keys, keys.AIRCRAFT)
         self.fbwa = FBWA(n, rate_hz, params)
-        self.rc = RcFrames(n, initial_pwm, frame_keys)
+        self.rc = RcFrames(n, initial_pwm or neutral_pwm(params), frame_keys)
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
         self.rc.update(bus)
@@ -120,13 +128,14 @@ class RcInputBlock:
         self,
         n: int,
         period_ticks: int,
-        initial_pwm: tuple[float, float, float] = (1500.0, 1500.0, 1000.0),
+        initial_pwm: tuple[float, float, float] | None = None,
         frame_keys: tuple[str, ...] = (keys.RC_FRAMES,),
     ) -> None:
-        """``frame_keys`` as :class:`RcFrames`."""
+        """``frame_keys`` as :class:`RcFrames`; ``initial_pwm`` (us) defaults to
+        :func:`neutral_pwm` of the default parameters."""
         self.period_ticks = period_ticks
         self.inputs = tuple(frame_keys)
-        self.rc = RcFrames(n, initial_pwm, frame_keys)
+        self.rc = RcFrames(n, initial_pwm or neutral_pwm(), frame_keys)
         self._written = False
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:

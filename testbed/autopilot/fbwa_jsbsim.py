@@ -22,8 +22,9 @@ state the loop publishes before that frame) just as the Python block does, but a
 for the first time one frame after it is engaged, so the updates fall on odd physics ticks
 (1/120 s later than the Python block's for the default rates).
 
-Properties (inputs, written by :class:`~.fbwa_block.RcInputBlock`): ``fcs/fbwa/engaged``,
-``fcs/fbwa/roll-pwm``, ``fcs/fbwa/pitch-pwm``, ``fcs/fbwa/throttle-pwm`` (us). Outputs besides
+Properties (inputs: :class:`~.fbwa_block.RcInputBlock` decodes the frames to ``rc.pwm``, which
+the fleet writes here): ``fcs/fbwa/engaged``, ``fcs/fbwa/roll-pwm``, ``fcs/fbwa/pitch-pwm``,
+``fcs/fbwa/throttle-pwm`` (us). Outputs besides
 the commands: ``fcs/fbwa/roll-target-rad``, ``fcs/fbwa/pitch-target-rad``.
 """
 

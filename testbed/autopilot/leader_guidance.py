@@ -27,9 +27,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from testbed.autopilot.pid import PID, PIDGains
+from testbed.units import STANDARD_GRAVITY_MPS2
 
 Array = NDArray[np.float64]
-G = 9.80665
+G = STANDARD_GRAVITY_MPS2  # m/s^2
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,8 @@ come from the velocity vector in E (NED), never from the attitude:
   arctan(psi_d_dot s_i / g) cos(theta_hat), with psi_d_dot computed exactly from p_d and its rate
   p_d_dot (8); the output is the FBWA roll target within [phi_min, phi_max];
 - speed: u' = u + s_a - s (s_a airspeed, s ground speed), saturated to [ARSPD_FBW_MIN,
-  ARSPD_FBW_MAX] as u''; a throttle PID makes s_a track u'' with feedforward
+  ARSPD_FBW_MAX] (the autopilot's parameters, ``FBWAParams.AIRSPEED_MIN`` / ``AIRSPEED_MAX``) as
+  u''; a throttle PID makes s_a track u'' with feedforward
   T0 + T1 (u'' - s0) + T_phi (1/cos^2(phi_hat) - 1) (TRIM_THROTTLE, TRIM_ARSPD_CM, TECS_RLL2THR);
   the derivative of u'' - s_a is the PID's filtered backward-Euler difference;
 - output: the three targets as PWM through the FBWA's own linear mapping, in one
@@ -38,7 +39,8 @@ G = 9.81  # m/s^2, Sec. VI
 
 @dataclass(frozen=True)
 class MiddleLoopParams:
-    """Gains and limits of the three loops. The attitude limits are those of the FBWA."""
+    """Gains and limits of the three loops. The attitude limits and the airspeed range
+    (ARSPD_FBW_MIN / MAX, Sec. VI) are the FBWA's (:class:`FBWAParams`)."""
 
     pitch: PIDGains = field(
         default_factory=lambda: PIDGains(kp=1.0, ki=0.1, kd=0.0, lo=-0.349, hi=0.349)
@@ -51,8 +53,6 @@ class MiddleLoopParams:
     throttle: PIDGains = field(
         default_factory=lambda: PIDGains(kp=0.02, ki=0.008, kd=0.0, lo=0.0, hi=1.0, tau_d=0.2)
     )
-    ARSPD_FBW_MIN: float = 12.0  # m/s
-    ARSPD_FBW_MAX: float = 25.0  # m/s
     TRIM_THROTTLE: float = 0.54  # T0, fraction (the X8's trim throttle at 18 m/s)
     TRIM_ARSPD_CM: float = 1800.0  # s0 in cm/s, as the ArduPlane parameter
     T1: float = 0.01  # throttle per m/s of demanded airspeed above s0
@@ -137,7 +137,7 @@ class MiddleLoop:
         ff_roll = np.arctan(desired_course_rate(p_d, p_d_dot) * s / G) * np.cos(theta_hat)
         roll_cmd = self.roll.step(wrap_pi(psi_d - psi_i), feedforward=ff_roll)
         u1 = u + airspeed - s
-        u2 = clamp(u1, p.ARSPD_FBW_MIN, p.ARSPD_FBW_MAX)
+        u2 = clamp(u1, self.fbwa.AIRSPEED_MIN, self.fbwa.AIRSPEED_MAX)  # ARSPD_FBW_MIN / MAX
         s0 = p.TRIM_ARSPD_CM / 100.0
         ff_thr = (
             p.TRIM_THROTTLE + p.T1 * (u2 - s0) + p.TECS_RLL2THR * (1.0 / np.cos(phi_hat) ** 2 - 1)

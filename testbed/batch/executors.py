@@ -14,17 +14,83 @@ worker; Dask reschedules on its own).
   (``tcp://HOST:PORT``) or on a fresh ``LocalCluster`` of worker processes. A job whose workers
   keep dying ends as ``KilledWorker`` after Dask's retries (``distributed.scheduler.allowed-
   failures``), reported as failed.
+
+Stopping (Ctrl-C, SIGTERM): both executors take a :class:`Stop`, which the batch's signal
+handlers set (:func:`stop_on_signals`). Once it is set no more jobs are handed out; the running
+ones get :attr:`LocalExecutor.grace_s` to finish (and are reported), a second signal ends the
+grace at once; then the local workers still running are sent SIGTERM, which a worker turns into
+an exception inside the run, so :func:`testbed.run_dir.run_to_dir` removes its staging
+directory, and the worker exits with :data:`STOPPED_EXIT` (SIGKILL after a further
+:data:`KILL_AFTER_S`). Their jobs are not reported: they are left for a resume. Local workers
+ignore SIGINT (a Ctrl-C reaches the whole process group; the parent decides) and stop the same
+way when the parent process dies (``PR_SET_PDEATHSIG`` on Linux, else a watchdog on
+``os.getppid()``), so no worker outlives its batch.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
+import os
+import signal
+import sys
+import threading
+import time
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from multiprocessing.connection import Connection, wait
 from typing import Any, Protocol
 
 OnDone = Callable[[Any, Any, str | None], None]
+
+#: Exit code of a local worker stopped by SIGTERM (from the batch, or because the batch died).
+STOPPED_EXIT = 143
+#: Seconds the running jobs get to finish once a stop is requested (LocalExecutor.grace_s).
+GRACE_S = 5.0
+#: Seconds a worker sent SIGTERM gets to clean up before SIGKILL.
+KILL_AFTER_S = 5.0
+_POLL_S = 0.2  # how often the parent looks at the stop flag while it waits for workers
+
+
+class Stop:
+    """A request to stop a batch, set from a signal handler (:meth:`request`) and read by the
+    executors: ``signum`` is the first signal (None: not requested), ``urgent`` is set by a
+    second one (no grace)."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.count = 0
+
+    def request(self, signum: int = signal.SIGINT) -> None:
+        """Ask the batch to stop (async-signal-safe: only sets attributes)."""
+        self.count += 1
+        if self.signum is None:
+            self.signum = signum
+
+    @property
+    def requested(self) -> bool:
+        return self.signum is not None
+
+    @property
+    def urgent(self) -> bool:
+        return self.count >= 2
+
+
+@contextlib.contextmanager
+def stop_on_signals(stop: Stop) -> Iterator[Stop]:
+    """While inside, SIGINT and SIGTERM set ``stop`` instead of raising or killing the process;
+    the previous handlers are restored on exit. Main thread only (elsewhere: does nothing)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    previous = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        previous[signum] = signal.signal(signum, lambda num, _frame: stop.request(num))
+    try:
+        yield stop
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 class Executor(Protocol):
@@ -32,8 +98,15 @@ class Executor(Protocol):
 
     workers: int
 
-    def run(self, fn: Callable[[Any], Any], jobs: Sequence[Any], on_done: OnDone) -> None:
-        """Run ``fn(job)`` for every job; call ``on_done`` in this process as each finishes."""
+    def run(
+        self,
+        fn: Callable[[Any], Any],
+        jobs: Sequence[Any],
+        on_done: OnDone,
+        stop: Stop | None = None,
+    ) -> None:
+        """Run ``fn(job)`` for every job; call ``on_done`` in this process as each finishes.
+        When ``stop`` is set, return early (within a grace period), the rest left undone."""
 
     def close(self) -> None:
         """Release the workers."""
@@ -46,49 +119,129 @@ def _error_text(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}{where}".replace("\n", " ")
 
 
-def _worker_main(conn: Connection, fn: Callable[[Any], Any]) -> None:
-    """A local worker: run the jobs it is sent until it gets None."""
-    while True:
+class _Stopped(BaseException):
+    """Raised in a local worker by SIGTERM: unwinds the run (its staging is removed)."""
+
+
+def _on_sigterm(_signum: int, _frame: Any) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: let the clean-up run
+    raise _Stopped
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """SIGTERM this process when the batch process dies (prctl on Linux, else a watchdog)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        pr_set_pdeathsig = 1
         try:
-            job = conn.recv()
-        except EOFError:
-            return
-        if job is None:
-            return
-        try:
-            conn.send((fn(job), None))
-        except BaseException as exc:  # a run that raises is a failed row, never a dead batch
-            conn.send((None, _error_text(exc)))
+            libc = ctypes.CDLL(None, use_errno=True)
+            if libc.prctl(pr_set_pdeathsig, signal.SIGTERM, 0, 0, 0) == 0:
+                if os.getppid() != parent_pid:  # it died before prctl took effect
+                    os.kill(os.getpid(), signal.SIGTERM)
+                return
+        except (OSError, AttributeError):
+            pass
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(1.0)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
+
+
+def _worker_main(conn: Connection, fn: Callable[[Any], Any], parent_pid: int = 0) -> None:
+    """A local worker: run the jobs it is sent until it gets None (or SIGTERM: exit
+    :data:`STOPPED_EXIT`, sending nothing)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a pending Ctrl-C is dropped here
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        if parent_pid:
+            _die_with_parent(parent_pid)
+        while True:
+            try:
+                job = conn.recv()
+            except EOFError:
+                return
+            if job is None:
+                return
+            try:
+                result = (fn(job), None)
+            except _Stopped:
+                raise
+            except BaseException as exc:  # a run that raises is a failed row, never a dead batch
+                result = (None, _error_text(exc))
+            try:
+                conn.send(result)
+            except OSError:  # the parent is gone
+                return
+    except _Stopped:
+        raise SystemExit(STOPPED_EXIT) from None
 
 
 class LocalExecutor:
-    """``workers`` local processes, each running one job at a time."""
+    """``workers`` local processes, each running one job at a time; ``grace_s``: how long the
+    running jobs may take to finish after a stop is requested."""
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, grace_s: float = GRACE_S) -> None:
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         self.workers = int(workers)
+        self.grace_s = float(grace_s)
         self._ctx = mp.get_context("spawn")
 
     def _start(self, fn: Callable[[Any], Any]) -> tuple[Any, Connection]:
+        """A new worker. SIGINT is blocked while it starts, so a Ctrl-C during its start-up
+        is not raised in it (it ignores SIGINT from :func:`_worker_main` on; the parent gets
+        the blocked signal when it unblocks)."""
+        from multiprocessing import resource_tracker
+
+        resource_tracker.ensure_running()  # it unblocks signals itself when it starts
         parent, child = self._ctx.Pipe()
-        proc = self._ctx.Process(target=_worker_main, args=(child, fn), daemon=True)
-        proc.start()
+        proc = self._ctx.Process(target=_worker_main, args=(child, fn, os.getpid()), daemon=True)
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            proc.start()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         child.close()
         return proc, parent
 
-    def run(self, fn: Callable[[Any], Any], jobs: Sequence[Any], on_done: OnDone) -> None:
+    def run(
+        self,
+        fn: Callable[[Any], Any],
+        jobs: Sequence[Any],
+        on_done: OnDone,
+        stop: Stop | None = None,
+    ) -> None:
+        """Run every job (see the module docstring); returns early when ``stop`` is set, with
+        the jobs not reported left undone."""
         pending = list(reversed(jobs))
-        pool = [self._start(fn) for _ in range(min(self.workers, len(jobs)))]
+        pool: list[tuple[Any, Connection]] = []
         busy: dict[int, Any] = {}  # worker slot -> its job
+        deadline: float | None = None
+
+        def stopping() -> bool:
+            return stop is not None and stop.requested
+
         try:
+            for _ in range(min(self.workers, len(jobs))):
+                pool.append(self._start(fn))
             for slot, (_, conn) in enumerate(pool):
-                if pending:
+                if pending and not stopping():
                     busy[slot] = pending.pop()
                     conn.send(busy[slot])
             while busy:
+                if stopping():
+                    assert stop is not None
+                    if deadline is None:
+                        deadline = time.monotonic() + self.grace_s
+                    if stop.urgent or time.monotonic() >= deadline:
+                        break
                 waiting = {pool[s][1]: s for s in busy} | {pool[s][0].sentinel: s for s in busy}
-                for ready in wait(list(waiting)):
+                for ready in wait(list(waiting), timeout=_POLL_S):
                     slot = waiting[ready]
                     if slot not in busy:
                         continue  # both its pipe and its sentinel fired
@@ -97,27 +250,55 @@ class LocalExecutor:
                     try:
                         result, error = conn.recv()
                     except (EOFError, OSError):  # the worker died mid-job
-                        proc.join(timeout=5)
+                        proc.join(timeout=KILL_AFTER_S)
                         code = proc.exitcode
-                        result, error = None, f"worker process died (exit code {code})"
                         conn.close()
+                        if stopping():
+                            continue  # stopped with the batch: left for a resume
+                        result, error = None, f"worker process died (exit code {code})"
                         pool[slot] = self._start(fn)
                         proc, conn = pool[slot]
                     on_done(job, result, error)
-                    if pending:
+                    if pending and not stopping():
                         busy[slot] = pending.pop()
                         conn.send(busy[slot])
+            if busy:  # stopped: terminate the rest, keep any result that raced in
+                self._terminate([pool[s][0] for s in busy])
+                for slot, job in list(busy.items()):
+                    conn = pool[slot][1]
+                    try:
+                        if not conn.poll():
+                            continue
+                        result, error = conn.recv()
+                    except (EOFError, OSError):
+                        continue
+                    del busy[slot]
+                    on_done(job, result, error)
         finally:
+            self._terminate([pool[s][0] for s in busy])
             for _proc, conn in pool:
                 try:
                     conn.send(None)
-                except (OSError, BrokenPipeError):
+                except OSError:
                     pass
                 conn.close()
             for proc, _ in pool:
                 proc.join(timeout=10)
-                if proc.is_alive():
-                    proc.terminate()
+            self._terminate([proc for proc, _ in pool])
+
+    @staticmethod
+    def _terminate(procs: list[Any]) -> None:
+        """SIGTERM the live ones, wait up to :data:`KILL_AFTER_S`, then SIGKILL what is left."""
+        live = [p for p in procs if p.is_alive()]
+        for proc in live:
+            proc.terminate()
+        end = time.monotonic() + KILL_AFTER_S
+        for proc in live:
+            proc.join(timeout=max(0.0, end - time.monotonic()))
+        for proc in live:
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=KILL_AFTER_S)
 
     def close(self) -> None:
         """Nothing held between batches (workers live for one :meth:`run`)."""
@@ -126,9 +307,12 @@ class LocalExecutor:
 class DaskExecutor:
     """Jobs as tasks on a ``dask.distributed`` cluster (``address``) or a new LocalCluster."""
 
-    def __init__(self, address: str | None = None, workers: int = 2) -> None:
+    def __init__(
+        self, address: str | None = None, workers: int = 2, grace_s: float = GRACE_S
+    ) -> None:
         from dask.distributed import Client, LocalCluster
 
+        self.grace_s = float(grace_s)
         self._cluster = None
         if address is None:
             self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
@@ -138,21 +322,49 @@ class DaskExecutor:
             self.client = Client(address, timeout="20s")
         self.workers = len(self.client.scheduler_info().get("workers", {})) or workers
 
-    def run(self, fn: Callable[[Any], Any], jobs: Sequence[Any], on_done: OnDone) -> None:
-        from dask.distributed import as_completed
+    def run(
+        self,
+        fn: Callable[[Any], Any],
+        jobs: Sequence[Any],
+        on_done: OnDone,
+        stop: Stop | None = None,
+    ) -> None:
+        """Submit every job; report each as it completes. On ``stop``: wait up to ``grace_s``
+        for the running ones, cancel the rest (tasks already executing on a remote worker may
+        still finish and write their run directories; a resume adopts those)."""
+        from dask.distributed import wait as wait_futures
 
         futures = {}
         for k, job in enumerate(jobs):
             key = f"testbed-run-{getattr(job, 'key', k)}"
             futures[self.client.submit(fn, job, key=key, pure=False)] = job
-        for future in as_completed(list(futures)):
-            job = futures[future]
-            try:
-                result, error = future.result(), None
-            except BaseException as exc:  # KilledWorker, or what the job raised
-                result, error = None, _error_text(exc)
-            on_done(job, result, error)
-            future.release()
+        pending = set(futures)
+        deadline: float | None = None
+        try:
+            while pending:
+                if stop is not None and stop.requested:
+                    if deadline is None:
+                        deadline = time.monotonic() + self.grace_s
+                    if stop.urgent or time.monotonic() >= deadline:
+                        break
+                try:
+                    done, pending = wait_futures(pending, timeout=_POLL_S,
+                                                 return_when="FIRST_COMPLETED")  # fmt: skip
+                except TimeoutError:
+                    continue
+                for future in done:
+                    job = futures[future]
+                    try:
+                        result, error = future.result(), None
+                    except BaseException as exc:  # KilledWorker, or what the job raised
+                        if stop is not None and stop.requested:
+                            continue  # stopped with the batch: left for a resume
+                        result, error = None, _error_text(exc)
+                    on_done(job, result, error)
+                    future.release()
+        finally:
+            if pending:
+                self.client.cancel(list(pending))
 
     def close(self) -> None:
         self.client.close()

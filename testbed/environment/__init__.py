@@ -6,8 +6,8 @@
 - :mod:`.sensors`: GNSS receivers, the estimate the controllers use, airspeed sensors;
 - :mod:`.network`: MAVLink state broadcasts over lossy, delayed links.
 
-The blocks that put these in the loop are :mod:`testbed.wind_blocks` and
-:mod:`testbed.sensing_blocks`.
+The blocks that put these in the loop are :mod:`testbed.environment.wind_block` and
+:mod:`testbed.environment.sensing`.
 """
 
 from testbed.environment.turbulence import (

@@ -26,8 +26,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
+from testbed.units import STANDARD_GRAVITY_MPS2
+
 Array = NDArray[np.float64]
-G = 9.80665
+G = STANDARD_GRAVITY_MPS2  # m/s^2
 RHO = 1.225  # ISA sea level, kg/m^3
 
 

@@ -93,7 +93,7 @@ class RunInfo:
 
 
 class Samples(Protocol):
-    """What the sinks read of the run's recorder (:class:`testbed.blocks.Recorder`).
+    """What the sinks read of the run's recorder (:class:`testbed.recorder.Recorder`).
 
     Sample k (0 <= k < ``count``) is the state at time ``t[k]``; arrays have ``len(t)`` rows
     (the samples the run can take), n followers, dimension m; frame E (NED, m, m/s) unless

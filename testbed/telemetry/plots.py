@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 
 from testbed import metrics
 from testbed.run_dir import load_run as read_run_dir
+from testbed.units import DEG
 
 Array = NDArray[np.float64]
 
@@ -532,8 +533,8 @@ def _error_norms(run: RunData) -> Figure:
 def _attitude(run: RunData) -> Figure | None:
     rows = []
     for actual, cmd, label, scale in (
-        ("roll_rad", "roll_cmd_rad", "roll (deg)", 180.0 / math.pi),
-        ("pitch_rad", "pitch_cmd_rad", "pitch (deg)", 180.0 / math.pi),
+        ("roll_rad", "roll_cmd_rad", "roll (deg)", DEG),
+        ("pitch_rad", "pitch_cmd_rad", "pitch (deg)", DEG),
         (None, "throttle_cmd", "throttle (0-1)", 1.0),
     ):
         have_a = actual is not None and run.has(actual)

@@ -76,6 +76,7 @@ import rerun.blueprint as rrb
 from numpy.typing import NDArray
 
 from testbed.telemetry.info import RunInfo, Samples
+from testbed.units import DEG
 
 Array = NDArray[np.float64]
 
@@ -650,7 +651,7 @@ class RerunLogger:
         # --- time series: one entity per quantity, the series of every agent side by side (one
         # send_columns call per quantity and batch, however many agents fly)
         lo, hi = self.info.speed_low_mps, self.info.speed_high_mps
-        deg = 180.0 / math.pi
+        deg = DEG
         plots: dict[str, tuple[list[str], list[list[int]], list[Array]]] = {}
 
         def add(quantity: str, i: int, labels: list[str], values: Array) -> None:

@@ -104,7 +104,7 @@ class TelemetrySession:
 
     def attach(self, sim: Simulation, recorder: Samples, run_name: str = "") -> None:
         """Append the telemetry blocks to ``sim`` (after every other block: they only read);
-        ``recorder`` is the run's recorder (:class:`testbed.blocks.Recorder`)."""
+        ``recorder`` is the run's recorder (:class:`testbed.recorder.Recorder`)."""
         info = self.info
         control = info.control_period_ticks
         opts = self.options

@@ -363,7 +363,7 @@ class EnvironmentSensingBlock:
     def report(self, record) -> Report:
         """The summary's packet counts, delays and ages, and estimate errors: per agent
         ``packets_sent``, ``packets_received``, ``rms_estimate_error_m``, ``leader_age_mean_s``,
-        and the ``network`` section. ``record``: the run's :class:`~testbed.blocks.Recorder`."""
+        and the ``network`` section. ``record``: the run's :class:`~testbed.recorder.Recorder`."""
         k = record.count
         agents: dict[int, dict] = {}
         gps = record.extra.get("estimate_error_m")
@@ -447,3 +447,24 @@ class EnvironmentSensingBlock:
             q_j[bad] = own.q[i] - np.einsum("eab,eb->ea", leader.R_g[i], d_ij)
             q_dot_j[bad] = own.q_dot[i] - np.einsum("eab,eb->ea", leader.R_g_dot[i], d_ij)
         return NeighbourData(q_j, q_dot_j)
+
+
+class IdealSensingBlock:
+    """Perfect feedback: each agent gets its own true state, its neighbours' and the leader's."""
+
+    name = "sensing"
+    at_end = False
+    inputs = (keys.AGENTS, keys.LEADER)
+    outputs = (keys.SENSED_AGENTS, keys.SENSED_NEIGHBOURS, keys.SENSED_LEADER)
+    checked = outputs
+
+    def __init__(self, graph: Graph, period_ticks: int) -> None:
+        self.graph = graph
+        self.period_ticks = period_ticks
+
+    def step(self, tick: int, t: float, bus: Bus) -> str | None:
+        states: AgentStates = bus[keys.AGENTS]
+        bus[keys.SENSED_AGENTS] = states
+        bus[keys.SENSED_NEIGHBOURS] = NeighbourData.ideal(self.graph, states)
+        bus[keys.SENSED_LEADER] = LeaderSignals.broadcast(self.graph.n, *bus[keys.LEADER])
+        return None

@@ -1,9 +1,5 @@
-"""The blocks of a unicycle run, wired through the bus by :mod:`testbed.sim` (entries in
-:mod:`testbed.bus`).
-
-The ideal sensing block is the seam where GPS noise and the packet network sit
-(:mod:`testbed.sensing_blocks` replaces it when the scenario has an environment).
-"""
+"""The recorder: samples the truth and the held law outputs at the control rate and at the end of
+the run, for the summary and ``timeseries.parquet`` (bus entries in :mod:`testbed.bus`)."""
 
 from __future__ import annotations
 
@@ -12,105 +8,10 @@ from numpy.typing import NDArray
 
 from testbed import bus as keys
 from testbed.arrays import row_norms
-from testbed.formation import (
-    AgentStates,
-    FormationLaw,
-    Graph,
-    LeaderSignals,
-    NeighbourData,
-)
-from testbed.leaders import VirtualLeader
-from testbed.plants.unicycle import UnicyclePlant
+from testbed.formation import AgentStates
 from testbed.sim import Bus
 
 Array = NDArray[np.float64]
-
-
-class UnicyclePlantBlock:
-    """Adapts :class:`UnicyclePlant` to the loop: publish states, advance under held commands."""
-
-    inputs = (keys.COMMAND,)
-    outputs = (keys.AGENTS,)
-
-    def __init__(self, plant: UnicyclePlant) -> None:
-        self.plant = plant
-
-    def publish(self, t: float, bus: Bus) -> str | None:
-        st = self.plant.state
-        bus[keys.AGENTS] = AgentStates(
-            q=st.q, q_dot=self.plant.q_dot, s=st.s, R=st.R, v=self.plant.v
-        )
-        if not (np.isfinite(st.q).all() and np.isfinite(st.s).all()):
-            return "diverged"
-        return None
-
-    def advance(self, dt: float, steps: int, bus: Bus) -> tuple[int, str | None]:
-        u, Omega = bus[keys.COMMAND]
-        self.plant.advance(dt, steps, u, Omega)
-        return steps, None  # a non-finite state is caught when it is next published
-
-
-class VirtualLeaderBlock:
-    """Samples the analytic leader (true signals) at its rate and at the end of the run."""
-
-    name = "leader"
-    at_end = True
-    inputs = ()
-    outputs = (keys.LEADER,)
-    checked = (keys.LEADER,)
-
-    def __init__(self, leader: VirtualLeader, period_ticks: int) -> None:
-        self.leader = leader
-        self.period_ticks = period_ticks
-
-    def step(self, tick: int, t: float, bus: Bus) -> str | None:
-        bus[keys.LEADER] = self.leader.sample(t).at(0)
-        return None
-
-
-class IdealSensingBlock:
-    """Perfect feedback: each agent gets its own true state, its neighbours' and the leader's."""
-
-    name = "sensing"
-    at_end = False
-    inputs = (keys.AGENTS, keys.LEADER)
-    outputs = (keys.SENSED_AGENTS, keys.SENSED_NEIGHBOURS, keys.SENSED_LEADER)
-    checked = outputs
-
-    def __init__(self, graph: Graph, period_ticks: int) -> None:
-        self.graph = graph
-        self.period_ticks = period_ticks
-
-    def step(self, tick: int, t: float, bus: Bus) -> str | None:
-        states: AgentStates = bus[keys.AGENTS]
-        bus[keys.SENSED_AGENTS] = states
-        bus[keys.SENSED_NEIGHBOURS] = NeighbourData.ideal(self.graph, states)
-        bus[keys.SENSED_LEADER] = LeaderSignals.broadcast(self.graph.n, *bus[keys.LEADER])
-        return None
-
-
-class FormationControlBlock:
-    """Evaluates the law (6)-(14) at the control rate and holds (u, Omega) for the plant."""
-
-    name = "control"
-    at_end = False
-    inputs = (keys.SENSED_AGENTS, keys.SENSED_NEIGHBOURS, keys.SENSED_LEADER)
-    outputs = (keys.LAW, keys.COMMAND, keys.LAW_SETPOINTS)
-    # what the plant and the middle loop use (zeta has NaN rows by design where alpha_i = 0)
-    checked = (keys.COMMAND, keys.LAW_SETPOINTS)
-
-    def __init__(self, law: FormationLaw, period_ticks: int) -> None:
-        self.law = law
-        self.period_ticks = period_ticks
-
-    def step(self, tick: int, t: float, bus: Bus) -> str | None:
-        out = self.law.evaluate(
-            bus[keys.SENSED_AGENTS], bus[keys.SENSED_NEIGHBOURS], bus[keys.SENSED_LEADER]
-        )
-        bus[keys.LAW] = out
-        bus[keys.COMMAND] = (out.u, out.Omega)
-        bus[keys.LAW_SETPOINTS] = (out.p_d, out.p_d_dot, out.s_d)
-        return None  # non-finite outputs: the loop's check of ``outputs`` ends the run
 
 
 class Recorder:

@@ -5,7 +5,7 @@ tuned the throttle loop to match. :func:`speed_step_pole` flies one trimmed X8 s
 under FBWA and the middle loop, steps the speed input u, and fits a first-order response to the
 speed: the pole is 1 / (time to 63 % of the step).
 
-    python -m testbed.autopilot.speed_check [--aircraft skywalker_x8] [--step 3]
+    python tests/speed_step.py [--aircraft skywalker_x8] [--step 3]
 """
 
 from __future__ import annotations
