@@ -32,7 +32,36 @@ from typing import Any
 
 import numpy as np
 
+from testbed.limits import MAX_BENCH_DURATION_S
+
 SIZES = (1, 3, 10, 30, 100)
+MAX_SIZE = 250  # followers; MAVLink's system ids allow 254 (testbed.limits.MAX_MAVLINK_AGENTS)
+MAX_REPEATS = 100
+
+
+def option_problem(
+    sizes: list[int], duration_s: float | None, repeats: int, json_path: Path | None = None
+) -> str | None:
+    """What is wrong with the options of ``testbed bench``, as the error line names it (``--duration
+    inf: ...``), or None. Checked before anything runs: ``--duration`` must be a finite number of
+    seconds in [1, MAX_BENCH_DURATION_S], and ``--json`` a file that can be created (not a folder,
+    in an existing folder)."""
+    if not sizes or any(not 1 <= n <= MAX_SIZE for n in sizes):
+        return f"--sizes: each must be 1..{MAX_SIZE} followers"
+    if duration_s is not None and not 1.0 <= duration_s <= MAX_BENCH_DURATION_S:
+        return (f"--duration {duration_s:g}: must be a number of seconds in [1, "
+                f"{MAX_BENCH_DURATION_S:g}]")  # fmt: skip
+    if not 1 <= repeats <= MAX_REPEATS:
+        return f"--repeats: 1..{MAX_REPEATS}"
+    if json_path is not None:
+        path = Path(json_path)
+        if path.is_dir():
+            return f"--json {path}: is a directory; give a file name"
+        if path.exists() and not path.is_file():
+            return f"--json {path}: exists and is not a regular file"
+        if not path.parent.is_dir():
+            return f"--json {path}: its folder {path.parent} does not exist"
+    return None
 
 
 def formation_scenario(n: int, duration_s: float) -> dict[str, Any]:
@@ -124,7 +153,10 @@ def run_bench(
     sizes=SIZES, duration_s: float | None = None, out=print, repeats: int = 3
 ) -> list[dict[str, Any]]:
     """Measure every size ``repeats`` times, interleaved; ``duration_s`` defaults to 20 s of
-    flight shrinking with n."""
+    flight shrinking with n. ValueError on the options :func:`option_problem` refuses."""
+    problem = option_problem(list(sizes), duration_s, repeats)
+    if problem:
+        raise ValueError(problem)
     os.environ.setdefault("CI", "1")  # no Rerun analytics from a benchmark
     rows = []
     out(f"{'n':>4} {'aircraft':>8} {'raw ac-s/s':>11} {'full ac-s/s':>12} {'recorded':>10}"

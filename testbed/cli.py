@@ -1,7 +1,9 @@
 """The ``testbed`` command line (the commands in README.md; the layers in docs/architecture.md).
 
 Exit codes: 0 success; 1 a run ended badly (crashed, diverged); 2 bad input (scenario, arguments).
-Bad input never prints a traceback: one line ``error: FILE:LINE: FIELD: MESSAGE``.
+``testbed batch`` stopped by SIGINT / SIGTERM: 130 / 143 (the same command resumes it).
+Bad input never prints a traceback: one line ``error: FILE:LINE: FIELD: MESSAGE``
+(``testbed validate``: one such line per problem of a file, at most :data:`MAX_ERRORS`).
 """
 
 from __future__ import annotations
@@ -9,6 +11,8 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from testbed import __version__
@@ -71,8 +75,9 @@ def _parser() -> argparse.ArgumentParser:
     batch.add_argument("scenarios", nargs="+", help="YAML files or shipped scenario names")
     batch.add_argument("--sweep", type=Path, help="sweep file (grid, zip, random)")
     batch.add_argument("--seeds", type=int, help="run each point with N seeds (seed, seed+1, ...)")
-    batch.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                       help="local worker processes (default: one per core)")  # fmt: skip
+    batch.add_argument("--workers", type=int,
+                       help="local worker processes (default: one per core; at most two per "
+                       "core)")  # fmt: skip
     batch.add_argument("--scheduler", metavar="ADDRESS",
                        help="a dask.distributed scheduler (tcp://HOST:PORT) instead of local "
                        "processes")  # fmt: skip
@@ -192,7 +197,8 @@ def _validate_sweep(path: Path) -> bool:
         return False
     seeds = f" x {sweep.seeds} seeds" if sweep.seeds else ""
     print(f"ok: {path}: sweep '{sweep.name}', {len(sweep)} points{seeds}, paths "
-          f"{', '.join(sweep.paths)}")  # fmt: skip
+          f"{', '.join(sweep.paths)} (its runs: testbed validate SCENARIO --sweep "
+          f"{path})")  # fmt: skip
     return True
 
 
@@ -281,19 +287,104 @@ def cmd_list(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _say_source(name: str | None, source: str) -> None:
+    """For a shipped name (or the default), which file it resolved to, on stderr: the working
+    tree's copy when run from a checkout, else the installed package's."""
+    from testbed.data_files import origin_of
+    from testbed.scenario import is_path_like
+
+    if name is None or not is_path_like(name):
+        shown = name or f"{DEFAULT_SCENARIO} (the default)"
+        print(f"scenario: {shown} is {source} ({origin_of(Path(source))})", file=sys.stderr)
+
+
 def _default_out(name: str) -> Path:
-    base = Path("runs") / name
-    if not base.exists():
-        return base
+    """``runs/NAME``, else ``runs/NAME-k`` for the first free k: nothing there (not even a
+    dangling link) and no run writing it (its lock ``runs/.NAME-k.lock``). ``name`` is a
+    validated scenario name, a safe folder name."""
+    runs = Path("runs")
+
+    def free(stem: str) -> bool:
+        return not os.path.lexists(runs / stem) and not os.path.lexists(runs / f".{stem}.lock")
+
+    if free(name):
+        return runs / name
     k = 1
-    while (base.parent / f"{name}-{k}").exists():
+    while not free(f"{name}-{k}"):
         k += 1
-    return base.parent / f"{name}-{k}"
+    return runs / f"{name}-{k}"
+
+
+class _Stopped(BaseException):
+    """SIGTERM or SIGHUP during ``testbed run``: unwinds the run like Ctrl-C does, so its staging
+    folder is removed and nothing is written."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+@contextmanager
+def _stop_on_terminate() -> Iterator[None]:
+    """While inside, SIGTERM and SIGHUP raise :class:`_Stopped` (once: a second one is ignored
+    while the run cleans up); the previous handlers are back after. Outside the main thread
+    (signals cannot be caught there) nothing changes."""
+    import signal
+
+    names = (signal.SIGTERM, signal.SIGHUP)
+
+    def stop(signum: int, _frame: object) -> None:
+        for name in names:
+            signal.signal(name, signal.SIG_IGN)
+        raise _Stopped(signum)
+
+    previous: dict[int, object] = {}
+    try:
+        for name in names:
+            previous[name] = signal.signal(name, stop)
+    except ValueError:
+        pass
+    try:
+        yield
+    finally:
+        for name, handler in previous.items():
+            signal.signal(name, handler)
+
+
+def _rrd_problem(rrd: Path, out_dir: Path) -> str | None:
+    """Why ``--rrd FILE`` cannot be written beside a run into ``out_dir``, or None (creates
+    nothing): a file name within the limit, not the run directory, in it or above it (the run
+    directory is written whole and moved into place), not a directory, under a directory."""
+    from testbed.run_dir import NAME_MAX, resolved_out_dir
+
+    if rrd.name in ("", ".", ".."):
+        return "not a file name"
+    size = len(os.fsencode(rrd.name))
+    if size > NAME_MAX:
+        return f"its name is {size} bytes, at most {NAME_MAX}"
+    path, target = resolved_out_dir(rrd), resolved_out_dir(out_dir)
+    if path == target or target in path.parents:
+        return (f"is in the run directory --out {out_dir}, which is written whole (leave --rrd "
+                "out: the recording is then DIR/recording.rrd)")  # fmt: skip
+    if path in target.parents:
+        return f"is a folder of the run directory --out {out_dir}"
+    try:
+        if path.is_dir():
+            return "is a directory"
+        folder = path.parent
+        while not folder.exists():
+            folder = folder.parent
+        if not folder.is_dir():
+            return f"{folder} is not a directory"
+    except OSError as exc:
+        return f"cannot be checked: {exc.strerror or exc}"
+    return None
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``testbed run``: one scenario into its run directory (:func:`testbed.run_dir.run_to_dir`)."""
-    from testbed.run_dir import out_dir_problem, run_to_dir
+    from testbed.errors import one_line
+    from testbed.run_dir import OutDirError, failed_outputs, out_dir_problem, run_to_dir
 
     try:
         built = load_and_build(args.scenario, args.overrides, args.seed, args.duration)
@@ -307,20 +398,42 @@ def cmd_run(args: argparse.Namespace) -> int:
     if problem:
         print(f"error: --out {out_dir}: {problem}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    rrd_problem = None if args.rrd is None else _rrd_problem(args.rrd, out_dir)
+    if rrd_problem:
+        print(f"error: --rrd {args.rrd}: {rrd_problem}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         options = _telemetry_options(args, out_dir)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    summary = run_to_dir(
-        built, out_dir, options, force=args.force,
-        progress=not args.quiet and sys.stderr.isatty(),
-        rrd_in_run_dir=options.rrd is None and not args.no_rrd, run_name=str(out_dir),
-        warn=lambda message: _warn([message], source),
-    )  # fmt: skip
+    if not args.quiet:
+        _say_source(args.scenario, source)
+    try:
+        with _stop_on_terminate():  # SIGTERM unwinds the run: its staging is removed
+            summary = run_to_dir(
+                built, out_dir, options, force=args.force,
+                progress=not args.quiet,  # a bar on a terminal, else periodic lines
+                rrd_in_run_dir=options.rrd is None and not args.no_rrd, run_name=str(out_dir),
+                warn=lambda message: _warn([message], source),
+            )  # fmt: skip
+    except OutDirError as exc:  # found before the run: taken by another run, not writable
+        print(f"error: --out {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except _Stopped as exc:
+        print(f"interrupted: testbed run stopped by signal {exc.signum}; nothing was written to "
+              f"{out_dir}", file=sys.stderr)  # fmt: skip
+        return 128 + exc.signum
+    except OSError as exc:  # the outputs could not be written (the run itself is lost)
+        print(f"error: {one_line(str(exc))}", file=sys.stderr)
+        return EXIT_FAILED
+    _warn([w for w in summary["warnings"] if w not in built.warnings], source)  # the run's own
     if not args.quiet:
         _print_summary(summary, out_dir)
-    return EXIT_OK if summary["status"] == "completed" else EXIT_FAILED
+    failed = failed_outputs(summary, out_dir)  # a sink that could not write its file
+    for line in failed:
+        print(f"error: {line}", file=sys.stderr)
+    return EXIT_OK if summary["status"] == "completed" and not failed else EXIT_FAILED
 
 
 def _telemetry_options(args: argparse.Namespace, out_dir: Path) -> TelemetryOptions:
@@ -335,22 +448,44 @@ def _telemetry_options(args: argparse.Namespace, out_dir: Path) -> TelemetryOpti
         )
     if args.mavlink_udp is not None:
         try:
-            parse_udp(args.mavlink_udp)
+            host, port = parse_udp(args.mavlink_udp)
         except ValueError as exc:
             raise ValueError(f"--mavlink-udp: {exc}") from None
+        import socket
+
+        try:  # as the UDP output will, now rather than once the run has started
+            socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+        except OSError as exc:
+            raise ValueError(f"--mavlink-udp {args.mavlink_udp}: cannot resolve {host!r}: "
+                             f"{exc.strerror or exc}") from None  # fmt: skip
     return TelemetryOptions(rrd=args.rrd, spawn=args.spawn, connect=args.connect,
                             tlog=not args.no_tlog, mavlink_udp=args.mavlink_udp)  # fmt: skip
 
 
-def cmd_batch(args: argparse.Namespace) -> int:
-    from testbed.batch.runner import closing_table, run_batch
-    from testbed.batch.sweep import expand, load_sweep
+def _batch_warning(message: str) -> None:
+    print(f"warning: {message}", file=sys.stderr)
 
-    if args.workers < 1:
-        print(f"error: --workers {args.workers}: must be >= 1", file=sys.stderr)
+
+def cmd_batch(args: argparse.Namespace) -> int:
+    """``testbed batch``: runs into ``--out`` (:func:`testbed.batch.runner.run_batch`).
+
+    SIGINT and SIGTERM stop it cleanly: no new runs, the running ones get a few seconds (a
+    second signal: none), every finished run is recorded, staging is removed, one line
+    ``interrupted: ...`` on stderr, exit 130 (SIGINT) or 143 (SIGTERM); the same command
+    resumes.
+    """
+    from testbed.batch.executors import Stop, max_workers, stop_on_signals
+    from testbed.batch.runner import BatchError, closing_table, manifest_of, run_batch
+    from testbed.batch.sweep import MAX_SEEDS, expand, load_sweep
+
+    most = max_workers()
+    workers = most // 2 if args.workers is None else args.workers
+    if not 1 <= workers <= most:
+        print(f"error: --workers {workers}: must be 1..{most} (twice the cores)",
+              file=sys.stderr)  # fmt: skip
         return EXIT_BAD_INPUT
-    if args.seeds is not None and args.seeds < 1:
-        print(f"error: --seeds {args.seeds}: must be >= 1", file=sys.stderr)
+    if args.seeds is not None and not 1 <= args.seeds <= MAX_SEEDS:
+        print(f"error: --seeds {args.seeds}: must be 1..{MAX_SEEDS}", file=sys.stderr)
         return EXIT_BAD_INPUT
     base = list(args.overrides)
     if args.duration is not None:
@@ -358,7 +493,12 @@ def cmd_batch(args: argparse.Namespace) -> int:
     try:
         sweep = load_sweep(args.sweep) if args.sweep is not None else None
         specs = expand(args.scenarios, sweep, args.seeds, base)
+        manifest = manifest_of(args.scenarios, args.sweep, args.seeds, args.overrides,
+                               args.duration)  # fmt: skip
     except ScenarioError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as exc:  # a scenario or sweep file gone since it was read
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if args.out.exists() and not args.out.is_dir():
@@ -375,16 +515,28 @@ def cmd_batch(args: argparse.Namespace) -> int:
     else:
         from testbed.batch.executors import LocalExecutor
 
-        executor = LocalExecutor(args.workers)
+        executor = LocalExecutor(workers)
+    stop = Stop()
     try:
-        outcome = run_batch(specs, args.out, executor, record=args.record,
-                            retry_failed=args.retry_failed,
-                            progress=not args.quiet and sys.stderr.isatty())  # fmt: skip
+        with stop_on_signals(stop):
+            outcome = run_batch(specs, args.out, executor, record=args.record,
+                                retry_failed=args.retry_failed,
+                                progress=not args.quiet and sys.stderr.isatty(), stop=stop,
+                                manifest=manifest, warn=_batch_warning)  # fmt: skip
+    except BatchError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     finally:
         executor.close()
+    if outcome.interrupted is not None:
+        done = len(specs) - outcome.left
+        print(f"interrupted: {done} run(s) done, {outcome.left} left; resume with the same "
+              "command", file=sys.stderr)  # fmt: skip
+        return 128 + outcome.interrupted
     if not args.quiet:
         print(closing_table(outcome.rows))
-        print(f"{outcome.ran} run(s) now, {outcome.skipped} already in the table, "
+        recovered = f", {outcome.recovered} recovered" if outcome.recovered else ""
+        print(f"{outcome.ran} run(s) now, {outcome.skipped} already in the table{recovered}, "
               f"{outcome.failed} failed; table: {args.out / 'results.parquet'}")  # fmt: skip
     return EXIT_OK if outcome.failed == 0 else EXIT_FAILED
 
@@ -418,20 +570,20 @@ def cmd_regress(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from testbed.bench import run_bench, write_json
+    from testbed.bench import option_problem, run_bench, write_json
 
-    if any(n < 1 or n > 250 for n in args.sizes):
-        print("error: --sizes: each must be 1..250 followers", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    if args.duration is not None and not args.duration >= 1.0:
-        print("error: --duration: at least 1 s", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    if not 1 <= args.repeats <= 100:
-        print("error: --repeats: 1..100", file=sys.stderr)
+    problem = option_problem(args.sizes, args.duration, args.repeats, args.json)
+    if problem:  # checked before the (long) measurement, --json's target too
+        print(f"error: {problem}", file=sys.stderr)
         return EXIT_BAD_INPUT
     rows = run_bench(args.sizes, args.duration, repeats=args.repeats)
     if args.json is not None:
-        write_json(rows, args.json)
+        try:
+            write_json(rows, args.json)
+        except OSError as exc:
+            print(f"error: --json {args.json}: cannot write: {exc.strerror or exc}",
+                  file=sys.stderr)  # fmt: skip
+            return EXIT_BAD_INPUT
     return EXIT_OK
 
 

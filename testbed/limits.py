@@ -58,7 +58,8 @@ class InputLimitError(ValueError):
     """Input refused by a limit of this module; ``str`` says which and what was found."""
 
 
-def _kind(mode: int) -> str:
+def file_kind(mode: int) -> str:
+    """What a ``st_mode`` is, for a message: ``a FIFO (named pipe)``, ``a directory``, ..."""
     for test, name in (
         (stat.S_ISDIR, "a directory"),
         (stat.S_ISFIFO, "a FIFO (named pipe)"),
@@ -93,7 +94,7 @@ def read_regular_file(path: str | Path, max_bytes: int) -> bytes:
     """
     info = os.stat(path)  # follows a link: what is read is what it points at
     if not stat.S_ISREG(info.st_mode):
-        raise InputLimitError(f"not a regular file ({_kind(info.st_mode)})")
+        raise InputLimitError(f"not a regular file ({file_kind(info.st_mode)})")
     if info.st_size > max_bytes:
         raise InputLimitError(
             f"is {size_text(info.st_size)}, more than the {size_text(max_bytes)} allowed"
@@ -102,7 +103,7 @@ def read_regular_file(path: str | Path, max_bytes: int) -> bytes:
     try:
         info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):
-            raise InputLimitError(f"not a regular file ({_kind(info.st_mode)})")
+            raise InputLimitError(f"not a regular file ({file_kind(info.st_mode)})")
         chunks: list[bytes] = []
         left = max_bytes + 1
         while left > 0:
@@ -125,52 +126,66 @@ def check_yaml_tree(
     """The number of nodes ``root`` stands for with every alias expanded, in time linear in the
     composed tree (which shares one node among all its aliases).
 
-    Raises :class:`YamlLimitError` (with the 1-based line of the offending node) when the
-    expansion exceeds ``max_nodes``, the nesting ``max_depth``, or an alias refers to a node
+    Raises :class:`YamlLimitError` (with the line and the key path of the offending node) when
+    the expansion exceeds ``max_nodes``, the nesting ``max_depth``, or an alias refers to a node
     that contains it (a recursive structure).
     """
     sizes: dict[int, int] = {}
     open_nodes: set[int] = set()
-    stack: list[tuple[yaml.Node, int, bool]] = [(root, 1, False)]
+    Loc = tuple[str | int, ...]
+    stack: list[tuple[yaml.Node, Loc, bool]] = [(root, (), False)]
     while stack:
-        node, depth, done = stack.pop()
+        node, loc, done = stack.pop()
         key = id(node)
         if done:
             open_nodes.discard(key)
-            total = 1 + sum(sizes[id(child)] for child in _children(node))
+            total = 1 + sum(sizes[id(child)] for child, _ in _children(node, loc))
             if total > max_nodes:
                 raise YamlLimitError(
                     f"YAML expands to more than {max_nodes} nodes (an alias counts as a copy of "
-                    "what it names each time it is used)", node
+                    "what it names each time it is used)", node, loc
                 )  # fmt: skip
             sizes[key] = total
             continue
         if key in sizes:
             continue
         if key in open_nodes:
-            raise YamlLimitError("an alias refers to a node that contains it (recursive)", node)
-        if depth > max_depth:
-            raise YamlLimitError(f"YAML nesting is deeper than {max_depth} levels", node)
+            raise YamlLimitError(
+                "an alias refers to a node that contains it (recursive)", node, loc
+            )
+        if len(loc) >= max_depth:
+            message = f"YAML nesting is deeper than {max_depth} levels"
+            raise YamlLimitError(message, node, loc[:4])  # the first levels name the field
         open_nodes.add(key)
-        stack.append((node, depth, True))
-        stack.extend((child, depth + 1, False) for child in _children(node))
+        stack.append((node, loc, True))
+        # in document order: a limit is met where an anchor is defined rather than used
+        stack.extend((child, where, False) for child, where in reversed(_children(node, loc)))
     return sizes[id(root)]
 
 
-def _children(node: yaml.Node) -> list[yaml.Node]:
+def _children(
+    node: yaml.Node, loc: tuple[str | int, ...]
+) -> list[tuple[yaml.Node, tuple[str | int, ...]]]:
+    """The child nodes of ``node``, each with its key path (a mapping's keys sit at its own)."""
     if isinstance(node, yaml.MappingNode):
-        return [part for pair in node.value for part in pair]
+        out: list[tuple[yaml.Node, tuple[str | int, ...]]] = []
+        for k, v in node.value:
+            name = k.value if isinstance(k, yaml.ScalarNode) else "?"
+            out += [(k, loc), (v, (*loc, name))]
+        return out
     if isinstance(node, yaml.SequenceNode):
-        return list(node.value)
+        return [(child, (*loc, i)) for i, child in enumerate(node.value)]
     return []
 
 
 class YamlLimitError(InputLimitError):
-    """A YAML document beyond a limit of :func:`check_yaml_tree`; ``line`` is 1-based."""
+    """A YAML document beyond a limit of :func:`check_yaml_tree`: ``line`` (1-based) and ``loc``
+    (the key path, ``("duration_s", 5)``) of the node where it was found."""
 
-    def __init__(self, message: str, node: yaml.Node) -> None:
+    def __init__(self, message: str, node: yaml.Node, loc: tuple[str | int, ...] = ()) -> None:
         super().__init__(message)
         self.line = node.start_mark.line + 1 if node.start_mark is not None else None
+        self.loc = loc
 
 
 def record_bytes(

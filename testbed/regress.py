@@ -7,6 +7,8 @@ each with the run's status and, per agent, the three figures below. ``testbed re
 suite with the batch executor, prints one row per scenario, agent and figure, and exits 1 when
 any figure got worse beyond its tolerance, a status changed, or a baseline is missing.
 ``--update`` rewrites the baselines on purpose (and says which changed); nothing else writes them.
+Before anything runs, every case must have its own ``name`` and every stored baseline must pass
+:func:`load_baseline` (schema, scenario name, types, finite figures): bad input exits 2.
 
 Tolerances (:data:`TOLERANCES`): a change counts when it exceeds ``abs + rel * |baseline|``.
 Same-machine reruns are bit-identical (every random stream is seeded), so the tolerances only
@@ -18,12 +20,15 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from testbed.data_files import data_folder
+from testbed.errors import ScenarioError, clip, show
+from testbed.limits import MAX_SCENARIO_BYTES, read_regular_file
 from testbed.run_dir import load_run
 
 METRICS = ("rms_position_error_m", "rms_position_error_steady_m", "converged_at_s")
@@ -48,6 +53,75 @@ def baseline_of(summary: dict[str, Any]) -> dict[str, Any]:
         "status": summary["status"],
         "agents": {a["id"]: {m: a.get(m) for m in METRICS} for a in summary.get("agents", [])},
     }
+
+
+class _Constant(str):
+    """JSON's NaN, Infinity or -Infinity as read from a baseline: kept as the word, so the check
+    names the field that holds it."""
+
+    def __repr__(self) -> str:
+        return str(self)
+
+
+def load_baseline(file: Path, name: str, strict: bool = True) -> dict[str, Any] | None:
+    """The stored baseline of the suite case ``name``, checked; None when there is none.
+
+    A baseline is a JSON object (a regular file of at most 1 MiB) with exactly ``schema``
+    (:data:`BASELINE_SCHEMA`), ``scenario`` (``name``), ``status`` (a string) and ``agents``
+    (agent id -> an object with every metric of :data:`METRICS`, each a finite number or null;
+    NaN and Infinity are refused, they would compare as within tolerance). Raises ScenarioError
+    naming the file and the field; with ``strict`` False (``--update``, which rewrites it) a
+    baseline that fails a check is taken as none.
+    """
+    source = str(file)
+    try:
+        if not os.path.lexists(file):
+            return None
+        text = read_regular_file(file, MAX_SCENARIO_BYTES).decode("utf-8")
+        data = json.loads(text, parse_constant=_Constant)
+        _check_baseline(data, source, name)
+    except ScenarioError:
+        if strict:
+            raise
+        return None
+    except (OSError, ValueError, RecursionError) as exc:  # InputLimitError, JSON, UTF-8 errors
+        if strict:
+            raise ScenarioError(source, None, f"not a readable baseline: {exc}") from None
+        return None
+    return data
+
+
+def _check_baseline(data: Any, source: str, name: str) -> None:
+    def fail(field: str | None, message: str) -> NoReturn:
+        raise ScenarioError(source, field, message)
+
+    if not isinstance(data, dict):
+        fail(None, f"a baseline is a JSON object, got {type(data).__name__}")
+    unknown = sorted(set(data) - {"schema", "scenario", "status", "agents"})
+    if unknown:
+        fail(show(unknown[0]), "unknown field (a baseline has schema, scenario, status, agents)")
+    if data.get("schema") != BASELINE_SCHEMA:
+        fail("schema", f"expected {BASELINE_SCHEMA!r}, got {show(data.get('schema'))}")
+    if data.get("scenario") != name:
+        fail("scenario", f"expected {name!r} (the suite case this file is the baseline of), got "
+             f"{show(data.get('scenario'))}")  # fmt: skip
+    if not isinstance(data.get("status"), str) or not data["status"]:
+        fail("status", f"expected a run status (completed, ...), got {show(data.get('status'))}")
+    agents = data.get("agents")
+    if not isinstance(agents, dict):
+        fail("agents", f"expected an object of agent id -> figures, got {show(agents)}")
+    for agent, figures in agents.items():
+        where = f"agents.{clip(agent, 40)}"
+        if not isinstance(figures, dict):
+            fail(where, f"expected an object of figures, got {show(figures)}")
+        if set(figures) != set(METRICS):
+            fail(where, f"expected exactly the figures {', '.join(METRICS)}")
+        for metric in METRICS:
+            value = figures[metric]
+            ok = value is None or (not isinstance(value, bool) and isinstance(value, int | float)
+                                   and math.isfinite(value))  # fmt: skip
+            if not ok:
+                fail(f"{where}.{metric}", f"expected a finite number or null, got {show(value)}")
 
 
 @dataclass(frozen=True)
@@ -80,6 +154,8 @@ def _verdict(metric: str, base: Any, now: Any) -> str:
         return "ok"
     if base is None:  # it converges now and did not before
         return "better"
+    if not math.isfinite(float(base)):  # never stored by --update (load_baseline refuses it)
+        return "WORSE"
     if now is None or not math.isfinite(float(now)):
         return "WORSE"
     rel, abs_ = TOLERANCES[metric]
@@ -167,6 +243,18 @@ def run_suite(
     if not files:
         raise ValueError(f"{suite}: no scenario files (*.yaml) in the suite")
     specs = expand([str(f) for f in files], None, None, list(overrides or []))
+    # every baseline is checked before anything runs: a broken one must not cost a suite's run
+    baselines = Path(baselines)
+    first_file: dict[str, str] = {}
+    for spec in specs:
+        other = first_file.setdefault(spec.scenario_name, spec.scenario)
+        if other != spec.scenario:
+            raise ScenarioError(
+                spec.scenario, "name", f"'{spec.scenario_name}' is also the name of {other}: "
+                "each case of a suite needs its own name (its baseline is NAME.json)",
+            )  # fmt: skip
+    stored = {name: load_baseline(baselines / f"{name}.json", name, strict=not update)
+              for name in first_file}  # fmt: skip
     with tempfile.TemporaryDirectory(prefix="testbed-regress-") as tmp:
         batch_dir = Path(out) if out is not None else Path(tmp)
         executor = executor or LocalExecutor(workers)
@@ -186,14 +274,13 @@ def run_suite(
             summaries[scenario.name] = summary
     rows: list[Row] = []
     updated: list[str] = []
-    baselines = Path(baselines)
     for name, summary in summaries.items():
         file = baselines / f"{name}.json"
-        stored = json.loads(file.read_text()) if file.exists() else None
-        rows.extend(compare(name, stored, summary))
+        before = stored[name] if name in stored else load_baseline(file, name, not update)
+        rows.extend(compare(name, before, summary))
         if update and summary is not None:
             fresh = baseline_of(summary)
-            if fresh != stored:
+            if fresh != before:
                 baselines.mkdir(parents=True, exist_ok=True)
                 tmp_file = file.with_suffix(".json.tmp")
                 tmp_file.write_text(json.dumps(fresh, indent=2, sort_keys=True) + "\n")

@@ -15,11 +15,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -32,13 +34,26 @@ from pydantic import (
 
 from testbed.assembly.registry import PLANTS, plant_kind
 from testbed.autopilot.fbwa import FBWAParams
+from testbed.autopilot.tecs import TECSParams
 from testbed.data_files import data_folder
 from testbed.environment.network.channel import LinkParams, gilbert_elliott_problem
 from testbed.environment.sensors.airspeed import AirspeedParams
 from testbed.environment.sensors.gps import GpsParams
 from testbed.environment.wind import Shear
-from testbed.errors import ScenarioError
+from testbed.errors import ScenarioError, clip, show
 from testbed.geodesy import Origin
+from testbed.limits import (
+    MAX_AGENTS,
+    MAX_MAVLINK_AGENTS,
+    MAX_RECORD_BYTES,
+    MAX_SCENARIO_BYTES,
+    InputLimitError,
+    YamlLimitError,
+    check_yaml_tree,
+    read_regular_file,
+    record_bytes,
+    size_text,
+)
 from testbed.sim import period_in_ticks
 
 # ---------------------------------------------------------------------------------------------
@@ -59,8 +74,8 @@ def _gain(value: Any) -> Any:
 
 
 def _show(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
+    """A value quoted in a message: :func:`testbed.errors.show`, bounded whatever the value."""
+    return show(value, 40)
 
 
 Num = Annotated[float, BeforeValidator(_number)]
@@ -239,10 +254,41 @@ class Initial(_Model):
     pitch_deg: Annotated[float, BeforeValidator(_number), Field(ge=-90, le=90)] = 0.0
 
 
+def _file_name(pattern: str, chars: str, max_len: int, names: str) -> AfterValidator:
+    """A string that becomes one path component (a folder or file name, ``names`` says which):
+    1 to ``max_len`` of ``chars``, matching ``pattern`` (so never ``.``, ``..``, a hidden name, a
+    separator, NUL or a leading ``-``)."""
+    regex = re.compile(pattern)
+
+    def check(value: str) -> str:
+        if len(value) > max_len:
+            raise ValueError(f"{_show(value)} is {len(value)} characters, at most {max_len}")
+        if not regex.fullmatch(value):
+            raise ValueError(
+                f"{_show(value)} is not a safe file name: 1-{max_len} of {chars} ({names})"
+            )
+        return value
+
+    return AfterValidator(check)
+
+
+#: An agent id: it names the agent's tlog (``tlog/ID.tlog``; no dots, so no agent is called like
+#: the flying leader's ``leader.aircraft``). Ids must also differ ignoring case (check_fields).
+_ID_CHARS = "A-Z a-z 0-9 _ -, not starting with '-'"
+AgentId = Annotated[
+    str, _file_name(r"[A-Za-z0-9_][A-Za-z0-9_-]*", _ID_CHARS, 64, "it names tlog/ID.tlog")
+]
+#: A scenario name: it names the default run directory ``runs/NAME``.
+_NAME_CHARS = "A-Z a-z 0-9 _ - ., not starting with '.' or '-'"
+RunName = Annotated[
+    str, _file_name(r"[A-Za-z0-9_][A-Za-z0-9_.-]*", _NAME_CHARS, 100, "it names runs/NAME")
+]
+
+
 class Agent(_Model):
     """One follower agent i."""
 
-    id: Annotated[str, Field(pattern=r"^[A-Za-z0-9_.\-]+$", min_length=1, max_length=64)]
+    id: AgentId
     offset_m: list[Coord]
     initial: Initial
     alpha: Gain = (0.0,)
@@ -424,6 +470,10 @@ class NetworkSpec(_Model):
     extrapolate: bool = True
     max_age_s: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)] = 2.0
     message: Literal["mavlink", "exact"] = "mavlink"
+    # what a follower assumes of a leader whose packets stopped (testbed.environment.sensing)
+    leader_stale: Literal["hold", "straight", "turn", "decay"] = "decay"
+    leader_stale_after_s: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)] = 0.5
+    leader_decay_s: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)] = 2.5
 
 
 SeedValue = Annotated[int, Field(ge=0, le=2**63 - 1, strict=True)]
@@ -520,6 +570,41 @@ class Autopilot(_Model):
 
     fbwa: Literal["jsbsim", "python"] = "jsbsim"
     params: FBWAParamsSpec = FBWAParamsSpec()  # type: ignore[valid-type]
+
+
+# Valid ranges of the TECS parameters (docs/tecs.md section 2; ArduPlane's own ranges widened to
+# what the model handles). The 0/1 switches are integers.
+_TECS_RANGES: dict[str, dict[str, float]] = {
+    "TECS_CLMB_MAX": {"gt": 0, "le": 20}, "TECS_SINK_MIN": {"gt": 0, "le": 20},
+    "TECS_SINK_MAX": {"ge": 0, "le": 20}, "TECS_TIME_CONST": {"ge": 0.1, "le": 100},
+    "TECS_THR_DAMP": {"ge": 0, "le": 10}, "TECS_INTEG_GAIN": {"ge": 0, "le": 10},
+    "TECS_VERT_ACC": {"gt": 0, "le": 100}, "TECS_SPD_OMEGA": {"gt": 0, "le": 10},
+    "TECS_RLL2THR": {"ge": 0, "le": 100}, "TECS_SPDWEIGHT": {"ge": 0, "le": 2},
+    "TECS_PTCH_DAMP": {"ge": 0, "le": 10}, "TECS_PITCH_MAX": {"ge": 0, "le": 90},
+    "TECS_PITCH_MIN": {"ge": -90, "le": 0}, "TECS_HDEM_TCONST": {"gt": 0, "le": 100},
+    "TECS_PTCH_FF_V0": {"gt": 0, "le": 100}, "TECS_PTCH_FF_K": {"ge": -5, "le": 0},
+    "TRIM_THROTTLE": {"ge": 0, "le": 100}, "THR_SLEWRATE": {"ge": 0, "le": 1000},
+    "STALL_PREVENTION": {"ge": 0, "le": 1}, "PROP_FAIL_DETECT": {"ge": 0, "le": 1},
+    "PROP_FAIL_TIME_S": {"gt": 0, "le": 100}, "PROP_FAIL_ARSPD": {"gt": 0, "le": 200},
+}  # fmt: skip
+
+TECSParamsSpec: type[_Model] = create_model(
+    "TECSParamsSpec",
+    __base__=_Model,
+    __doc__="""The TECS parameters of ``middle_loop: tecs`` by their ArduPlane names
+    (:class:`testbed.autopilot.tecs.TECSParams`, whose fields and defaults this model is made
+    from); every one optional, unknown names rejected. Converted by
+    :func:`testbed.assembly.params.tecs_params`.""",
+    **{
+        name: (
+            Annotated[int, Field(strict=True, **_TECS_RANGES[name])]  # type: ignore[arg-type]
+            if isinstance(default, int)
+            else Annotated[float, BeforeValidator(_number), Field(**_TECS_RANGES[name])],  # type: ignore[arg-type]
+            default,
+        )
+        for name, default in _defaults(TECSParams).items()
+    },
+)
 
 
 class Metrics(_Model):
@@ -636,7 +721,7 @@ Fault = Annotated[
 class Scenario(_Model):
     """A whole scenario. Every field, its unit, default and range: docs/scenarios.md."""
 
-    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_.\-]+$", min_length=1, max_length=100)]
+    name: RunName
     description: str = ""
     seed: Annotated[int, Field(ge=0, le=2**63 - 1, strict=True)] = 1
     duration_s: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e6)]
@@ -646,21 +731,27 @@ class Scenario(_Model):
     rates_hz: Rates = Rates()
     origin: OriginSpec = OriginSpec()
     leader: Leader
-    agents: Annotated[list[Agent], Field(min_length=1, max_length=100000)]
+    agents: Annotated[list[Agent], Field(min_length=1, max_length=MAX_AGENTS)]
     formation: Formation = Formation()
     environment: Environment = Environment()
     autopilot: Autopilot = Autopilot()
+    middle_loop: Literal["paper", "tecs"] = "paper"
+    tecs: TECSParamsSpec = TECSParamsSpec()  # type: ignore[valid-type]
     metrics: Metrics = Metrics()
     faults: Annotated[list[Fault], Field(max_length=1000)] = []
     warnings: Warnings = Warnings()
 
     @model_serializer(mode="wrap")
     def _dump(self, handler: SerializerFunctionWrapHandler) -> Any:
-        """Leave ``warnings`` out of dumps while it silences nothing, so the run ids of batches
-        and the run directory's ``scenario.yaml`` stay those of scenarios without the field."""
+        """Leave ``warnings`` out of dumps while it silences nothing (and ``middle_loop`` and
+        ``tecs`` while they are the defaults), so the run ids of batches and the run
+        directory's ``scenario.yaml`` stay those of scenarios without the fields."""
         data = handler(self)
         if isinstance(data, dict) and not self.warnings.ignore:
             data.pop("warnings", None)
+        if isinstance(data, dict) and self.middle_loop == "paper" and self.tecs == TECSParamsSpec():
+            data.pop("middle_loop", None)  # likewise the Sec. VI loop with untouched TECS fields
+            data.pop("tecs", None)
         return data
 
     # Derived quantities -----------------------------------------------------------------------
@@ -710,8 +801,11 @@ class Scenario(_Model):
 # Loading
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate mapping keys (PyYAML silently keeps the last one)."""
+class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[misc]
+    """SafeLoader that refuses duplicate mapping keys (PyYAML silently keeps the last one).
+
+    It parses with libyaml when PyYAML has it (a 1 MiB file in a fraction of a second, nesting
+    bounded by libyaml), with PyYAML's pure-Python parser otherwise."""
 
 
 def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False) -> Any:
@@ -726,10 +820,10 @@ def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bo
         key = loader.construct_object(key_node, deep=True)
         if key in seen:
             raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key '{key}'", key_node.start_mark
+                None, None, f"duplicate key {show(key)}", key_node.start_mark
             )
         seen.add(key)
-    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+    return yaml.constructor.SafeConstructor.construct_mapping(loader, node, deep=deep)
 
 
 _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
@@ -776,18 +870,42 @@ def resolve_scenario_path(name_or_path: str | None) -> Path:
     )  # fmt: skip
 
 
-def load_yaml(path: Path) -> tuple[Any, yaml.Node | None]:
-    """Read a YAML file into plain data and its node tree (for line numbers)."""
+def parse_yaml(text: str) -> tuple[Any, yaml.Node | None]:
+    """Plain data and the node tree (for line numbers) of one YAML document, parsed once.
+
+    The composed tree is checked by :func:`testbed.limits.check_yaml_tree` (size with every
+    alias expanded, nesting) before anything is built from it. Raises yaml.YAMLError,
+    YamlLimitError, RecursionError, or ValueError (a value Python cannot represent, e.g. an
+    integer of more than 4300 digits); :func:`load_yaml` turns each into one ScenarioError.
+    """
+    loader = _UniqueKeyLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None, None
+        check_yaml_tree(node)
+        return loader.construct_document(node), node
+    finally:
+        loader.dispose()
+
+
+def load_yaml(path: Path, max_bytes: int = MAX_SCENARIO_BYTES) -> tuple[Any, yaml.Node | None]:
+    """Read a YAML file into plain data and its node tree (for line numbers).
+
+    The file must be a regular file of at most ``max_bytes`` (1 MiB), checked before it is read:
+    a directory, FIFO or device (``/dev/zero``) is refused, never read.
+    """
     source = str(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_regular_file(path, max_bytes).decode("utf-8")
     except FileNotFoundError:
         raise ScenarioError(source, None, "file not found") from None
+    except InputLimitError as exc:
+        raise ScenarioError(source, None, str(exc)) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(source, None, f"cannot read file: {exc}") from None
     try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        return parse_yaml(text)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark is not None else None
@@ -795,9 +913,13 @@ def load_yaml(path: Path) -> tuple[Any, yaml.Node | None]:
         raise ScenarioError(source, None, f"YAML syntax error: {problem}", line) from None
     except yaml.YAMLError as exc:
         raise ScenarioError(source, None, f"YAML syntax error: {exc}") from None
+    except YamlLimitError as exc:
+        raise ScenarioError(source, format_loc(exc.loc) if exc.loc else None, str(exc),
+                            exc.line) from None  # fmt: skip
     except RecursionError:
         raise ScenarioError(source, None, "YAML nesting is too deep") from None
-    return data, node
+    except ValueError as exc:  # int("1" * 5000), a timestamp with month 13
+        raise ScenarioError(source, None, f"a YAML value cannot be read: {exc}") from None
 
 
 def read_scenario(
@@ -959,24 +1081,30 @@ def _message(err: dict[str, Any]) -> str:
 
 
 def format_loc(loc: tuple[Any, ...]) -> str:
-    """('agents', 0, 'alpha', 1) -> 'agents[0].alpha[1]'."""
+    """('agents', 0, 'alpha', 1) -> 'agents[0].alpha[1]' (a key longer than 80 characters is
+    cut: an error line quotes the file's keys, and a key can be a megabyte long)."""
     text = ""
     for part in loc:
         if isinstance(part, int):
             text += f"[{part}]"
         else:
-            text += ("." if text else "") + str(part)
+            text += ("." if text else "") + clip(str(part), 80)
     return text or "(top level)"
 
 
 def line_of(node: yaml.Node | None, loc: tuple[Any, ...]) -> int | None:
-    """1-based YAML line of the deepest node along ``loc`` that exists in the file."""
+    """1-based YAML line of the deepest node along ``loc`` that exists in the file.
+
+    Of a key given by a ``<<`` merge and again explicitly, the explicit one counts (the merged
+    pairs come first in a constructed node, and the last pair of a key is its value)."""
     if node is None:
         return None
     for part in loc:
         child = None
         if isinstance(node, yaml.MappingNode):
-            child = next((v for k, v in node.value if k.value == str(part)), None)
+            for k, v in node.value:
+                if k.value == str(part):
+                    child = v
         elif isinstance(node, yaml.SequenceNode) and isinstance(part, int):
             child = node.value[part] if 0 <= part < len(node.value) else None
         if child is None:
@@ -999,11 +1127,13 @@ def apply_override(data: dict[str, Any], item: str) -> None:
     if not all(parts):
         raise ScenarioError("--set", path, "empty path segment")
     try:
-        value = yaml.safe_load(text)
+        value, _ = parse_yaml(text)
     except yaml.MarkedYAMLError as exc:
         problem = exc.problem or exc.context or "invalid YAML"
         raise ScenarioError("--set", path, f"value is not valid YAML: {problem}") from None
-    except (yaml.YAMLError, RecursionError):
+    except YamlLimitError as exc:
+        raise ScenarioError("--set", path, f"value refused: {exc}") from None
+    except (yaml.YAMLError, RecursionError, ValueError):
         raise ScenarioError("--set", path, "value is not valid YAML") from None
     target: Any = data
     for k, part in enumerate(parts):
@@ -1058,6 +1188,13 @@ def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None)
     def fail(loc: tuple[Any, ...], message: str) -> None:
         raise ScenarioError(source, format_loc(loc), message, line_of(node, loc))
 
+    first: dict[str, int] = {}
+    for i, agent in enumerate(scenario.agents):
+        k = first.setdefault(agent.id.casefold(), i)
+        if k != i and scenario.agents[k].id != agent.id:  # the same id twice: the graph's check
+            fail(("agents", i, "id"), f"{_show(agent.id)} differs from agents[{k}].id "
+                 f"{_show(scenario.agents[k].id)} only in case (ids name files, tlog/ID.tlog, "
+                 "and some file systems ignore case)")  # fmt: skip
     m = scenario.dimension
     rates = scenario.rates_hz
     kind = plant_kind(scenario.plant)
@@ -1093,6 +1230,7 @@ def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None)
             f"{scenario.duration_s:g} s is not a whole number of control periods "
             f"({1 / rates.control:g} s)",
         )
+    _check_run_limits(scenario, control_ticks, fail)
 
     path = scenario.leader.path
     if isinstance(path, LinePath):
@@ -1164,6 +1302,9 @@ def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None)
     if fbwa.THR_MIN > fbwa.THR_MAX:
         fail(("autopilot", "params", "THR_MAX"), f"{fbwa.THR_MAX:g} is below THR_MIN "
              f"({fbwa.THR_MIN:g})")  # fmt: skip
+    if scenario.middle_loop == "tecs" and not kind.aircraft:
+        fail(("middle_loop",), f"tecs flies aircraft (plant: jsbsim); plant {kind.name} has no "
+             "throttle or pitch to give it")  # fmt: skip
 
     env = scenario.environment
     for key in ("gps", "network"):
@@ -1182,6 +1323,32 @@ def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None)
         )
 
     _check_faults(scenario, fail)
+
+
+def _check_run_limits(scenario: Scenario, control_ticks: int, fail: Any) -> None:
+    """What ``testbed run`` could not do, refused by ``validate`` already: more followers than
+    MAVLink has system ids for, a recording larger than :data:`testbed.limits.MAX_RECORD_BYTES`
+    (docs/scenarios.md, "Limits")."""
+    n = len(scenario.agents)
+    env = scenario.environment
+    kind = plant_kind(scenario.plant)
+    needs_ids = [what for what, present in (
+        (f"plant {scenario.plant}", kind.aircraft), ("environment.gps", env.gps is not None),
+        ("environment.airspeed", env.airspeed is not None),
+        ("environment.network", env.network is not None),
+    ) if present]  # fmt: skip
+    if needs_ids and n > MAX_MAVLINK_AGENTS:
+        fail(("agents",), f"{n} agents with {needs_ids[0]}: at most {MAX_MAVLINK_AGENTS} (MAVLink "
+             "system ids are 1..255: follower i has i + 1, the leader n + 1)")  # fmt: skip
+    samples = scenario.n_ticks // control_ticks + 1
+    extra = (8 if kind.aircraft else 0) + (0 if env.ideal_sensing else 5)
+    extra += 3 if kind.aircraft and env.wind is not None else 0
+    need = record_bytes(samples, n, scenario.dimension, 2 * len(scenario.formation.edges), extra)
+    if need > MAX_RECORD_BYTES:
+        fail(("duration_s",), f"{scenario.duration_s:g} s at {scenario.rates_hz.control:g} Hz "
+             f"control for {n} agents needs about {size_text(need)} to record, more than the "
+             f"{size_text(MAX_RECORD_BYTES)} allowed: shorten duration_s, lower "
+             "rates_hz.control or fly fewer agents")  # fmt: skip
 
 
 # The blocks whose outputs a ``nan`` fault can corrupt, by plant (the registry's ``nan_blocks``).

@@ -113,8 +113,9 @@ def test_timeseries_one_row_per_agent_per_control_step(first_run: Path):
 def test_no_stray_temporary_directories(first_run: Path):
     hidden = [p.name for p in first_run.parent.iterdir() if p.name.startswith(".")]
     assert hidden == []
-    expected = [  # a unicycle: no tlogs
-        "recording.rrd", "scenario.yaml", "summary.json", "timeseries.parquet", "versions.json"
+    expected = [  # a unicycle: no tlogs; .testbed-run: the writer's marker
+        ".testbed-run", "recording.rrd", "scenario.yaml", "summary.json", "timeseries.parquet",
+        "versions.json",
     ]  # fmt: skip
     assert sorted(p.name for p in first_run.iterdir()) == expected
 

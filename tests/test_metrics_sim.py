@@ -41,7 +41,7 @@ def test_agent_metrics_counts_limit_violations():
     out = agent_metrics(t, np.ones(5), np.array([15, 19, 21, 22, 18.0]), 12.0, 20.0, 10.0, 2.0)
     assert out["speed_limit_violations"] == 2
     assert out["min_speed_mps"] == 15 and out["max_speed_mps"] == 22
-    assert out["rms_position_error_steady_m"] == 1.0
+    assert out["rms_position_error_steady_m"] is None  # 3 samples: too few (metrics.steady_window)
 
 
 class _Counter:

@@ -111,7 +111,7 @@ def small_run(tmp_path_factory) -> Path:
 
 def test_scenario_and_versions_are_recorded(small_run):
     assert sorted(p.name for p in small_run.iterdir()) == [
-        "scenario.yaml", "summary.json", "timeseries.parquet", "versions.json"
+        ".testbed-run", "scenario.yaml", "summary.json", "timeseries.parquet", "versions.json"
     ]  # fmt: skip
     versions = json.loads((small_run / "versions.json").read_text())
     assert versions["schema"] == "testbed.versions/1"
@@ -177,3 +177,29 @@ def test_write_never_replaces_a_directory_that_is_not_a_run(small_run, tmp_path)
     write_run_dir(built, out, tmp_path / "old", force=True)
     assert load_run(tmp_path / "old")[1].duration_s == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes", "old"]  # nothing left over
+
+
+def test_a_publish_that_fails_after_the_run_keeps_every_file(tmp_path, monkeypatch):
+    """The rename into place fails (a full disk, a vanished parent): the finished run's files,
+    the staged recording among them, are kept and named, never removed (they used to be
+    deleted with the temporary directory)."""
+    import testbed.run_dir as rd
+
+    built = load_and_build("unicycle_m2", [], duration_s=2)
+    out = run_built(built)
+    staged = tmp_path / "staged"
+    staged.mkdir()
+    (staged / "recording.rrd").write_bytes(b"a recording")
+
+    def refuse(new, target):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(rd, "_replace_dir", refuse)
+    with pytest.raises(rd.RunKeptError, match="files are kept in") as info:
+        write_run_dir(built, out, tmp_path / "run", staged=staged)
+    kept = [p for p in tmp_path.iterdir() if p.name.startswith(".run.tmp-")]
+    assert len(kept) == 1 and str(kept[0]) in str(info.value)
+    names = {p.name for p in kept[0].iterdir()}
+    assert {"summary.json", "timeseries.parquet", "recording.rrd"} <= names
+    assert rd.STAGING_MARKER not in names  # a later run does not take it for stale staging
+    assert not (tmp_path / "run").exists()

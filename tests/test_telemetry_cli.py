@@ -56,7 +56,7 @@ def test_recording_leaves_the_outputs_bit_identical(runs):
 
 def test_recording_and_tlogs_land_where_asked(runs):
     assert sorted(p.name for p in (runs / "off").iterdir()) == [
-        "scenario.yaml", "summary.json", "timeseries.parquet", "versions.json"
+        ".testbed-run", "scenario.yaml", "summary.json", "timeseries.parquet", "versions.json"
     ]  # fmt: skip
     default = runs / "default"
     assert (default / "recording.rrd").stat().st_size > 10_000

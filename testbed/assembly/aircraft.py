@@ -1,5 +1,6 @@
-"""The assembler of ``plant: jsbsim``: JSBSim X8s under the FBWA autopilot, the Sec. VI middle
-loop and the law, behind a virtual leader or a leader X8 flying its path under L1 guidance.
+"""The assembler of ``plant: jsbsim``: JSBSim X8s under the FBWA autopilot, a middle loop (the
+Sec. VI loop, or the TECS of ``middle_loop: tecs``) and the law, behind a virtual leader or a
+leader X8 flying its path under L1 guidance.
 
 Firing order per control tick: leader signals, agents (fleet state -> the law's states), wind,
 sensing (ideal, or GNSS + network + sensing), control (eqs. (6)-(14)), middle loop (Sec. VI),
@@ -31,8 +32,6 @@ def assemble(built: Any, keep_series: bool = True) -> Parts:
     from testbed.assembly.params import origin as origin_of
     from testbed.autopilot.fbwa_block import FBWABlock, RcInputBlock, neutral_pwm
     from testbed.autopilot.fbwa_jsbsim import ENGAGED, PWM
-    from testbed.autopilot.middle_loop import MiddleLoop
-    from testbed.autopilot.middle_loop_block import MiddleLoopBlock
     from testbed.build import aircraft_dirs
     from testbed.plants.aircraft_agents import AircraftAgentsBlock
     from testbed.plants.aircraft_fleet import AircraftFleet
@@ -81,7 +80,7 @@ def assemble(built: Any, keep_series: bool = True) -> Parts:
         *([wind] if wind is not None else []),
         *sensing,
         FormationControlBlock(built.law(), control),
-        MiddleLoopBlock(MiddleLoop(n, 1.0 / sc.rates_hz.control, fbwa=fbwa), control, n),
+        _middle_loop(sc, n, fbwa, control),
         *leader_blocks[1:],
     ]
     recorder = Recorder(built.d, control, sc.n_ticks // control + 1, sc.rates_hz.physics,
@@ -97,6 +96,22 @@ def assemble(built: Any, keep_series: bool = True) -> Parts:
     handles["fleet.properties"] = fleet
     blocks = [*head, recorder, autopilot]
     return Parts(sc.rates_hz.physics, sc.n_ticks, plant, blocks, recorder, handles)
+
+
+def _middle_loop(sc: Any, n: int, fbwa: Any, control: int) -> Any:
+    """The ``middle_loop`` block of scenario ``sc``: the Sec. VI loop (``paper``) or the TECS
+    loop (``tecs``, with ``tecs`` parameters), at the control rate."""
+    dt = 1.0 / sc.rates_hz.control
+    if sc.middle_loop == "tecs":
+        from testbed.assembly.params import tecs_params
+        from testbed.autopilot.tecs import TECSMiddleLoop
+        from testbed.autopilot.tecs_block import TECSMiddleLoopBlock
+
+        return TECSMiddleLoopBlock(TECSMiddleLoop(n, dt, tecs_params(sc.tecs), fbwa), control, n)
+    from testbed.autopilot.middle_loop import MiddleLoop
+    from testbed.autopilot.middle_loop_block import MiddleLoopBlock
+
+    return MiddleLoopBlock(MiddleLoop(n, dt, fbwa=fbwa), control, n)
 
 
 def fbwa_systems(sc: Any) -> tuple[str, ...]:

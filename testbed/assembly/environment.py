@@ -92,6 +92,9 @@ def environment_sensing(
         max_age_s=np.inf if net is None else net.max_age_s,
         use_velocity_frames=aircraft, origin_alt_m=sc.origin.alt_m,
         leader_truth=leader_truth,
+        **({} if net is None else {"leader_stale": net.leader_stale,
+                                   "leader_stale_after_s": net.leader_stale_after_s,
+                                   "leader_decay_s": net.leader_decay_s}),
     )  # fmt: skip
     blocks.append(sensing)
     return blocks, handles

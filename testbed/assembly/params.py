@@ -4,7 +4,7 @@ Each model has one parameter type whose defaults live in one place, the runtime 
 (:class:`testbed.geodesy.Origin`, :class:`~testbed.environment.sensors.GpsParams`,
 :class:`~testbed.environment.network.LinkParams`,
 :class:`~testbed.environment.sensors.AirspeedParams`, :class:`~testbed.environment.wind.Shear`,
-:class:`~testbed.autopilot.fbwa.FBWAParams`); the scenario's spec models
+:class:`~testbed.autopilot.fbwa.FBWAParams`, :class:`~testbed.autopilot.tecs.TECSParams`); the scenario's spec models
 (:mod:`testbed.scenario`) take their defaults from those types' fields. The functions here are the
 only place where a spec field's name or unit differs from the runtime field's (``latency_ms`` ->
 ``latency_s``, ``sigma_pa`` -> ``diff_pressure_sigma_pa``, ...): each docstring has the table.
@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 from pydantic import BaseModel
 
 from testbed.autopilot.fbwa import FBWAParams
+from testbed.autopilot.tecs import TECSParams
 from testbed.environment.network.channel import LinkParams
 from testbed.environment.sensors.airspeed import AirspeedParams
 from testbed.environment.sensors.gps import GNSS_VERTICAL_RATIO, GpsParams
@@ -28,7 +29,9 @@ from testbed.geodesy import Origin
 if TYPE_CHECKING:
     from testbed.scenario import AirspeedSpec, GpsSpec, NetworkSpec, OriginSpec, ShearSpec
 
-__all__ = ["airspeed_params", "fbwa_params", "gps_params", "link_params", "origin", "shear"]
+__all__ = [
+    "airspeed_params", "fbwa_params", "gps_params", "link_params", "origin", "shear", "tecs_params",
+]  # fmt: skip
 
 
 def origin(spec: OriginSpec) -> Origin:
@@ -162,3 +165,9 @@ def fbwa_params(spec: BaseModel) -> FBWAParams:
     m/s, ``*_TCONST`` s, ``*_RMAX`` deg/s, ``*_FLTT`` / ``*_FLTD`` Hz, gains as ArduPlane's),
     every value as is."""
     return FBWAParams(**spec.model_dump())
+
+
+def tecs_params(spec: BaseModel) -> TECSParams:
+    """The TECS parameters of ``tecs`` (a :data:`testbed.scenario.TECSParamsSpec`): the same
+    ArduPlane names and units on both sides (docs/tecs.md section 2), every value as is."""
+    return TECSParams(**spec.model_dump())

@@ -90,6 +90,42 @@ def desired_course_rate(p_d: Array, p_d_dot: Array) -> Array:
     return (px * p_d_dot[:, 1] - py * p_d_dot[:, 0]) / (px * px + py * py)
 
 
+class CourseLoop:
+    """The Sec. VI roll loop, shared by every middle loop: a PID with anti-windup makes the
+    course psi_i (from the velocity, rad) track psi_d = atan2(e2^T p_d, e1^T p_d), the error
+    wrapped to (-pi, pi], with the coordinated-turn feedforward arctan(psi_d_dot s_i / g)
+    cos(theta_hat) (psi_d_dot exact from p_d and p_d_dot). Output: the FBWA roll target (rad)
+    within the gains' limits."""
+
+    def __init__(self, n: int, gains: PIDGains, dt: float) -> None:
+        self.pid = PID(n, gains, dt)
+
+    def step(self, p_d: Array, p_d_dot: Array, psi_i: Array, s: Array, theta_hat: Array) -> Array:
+        """Roll target (n,) rad from p_d, p_d_dot (n, 3) NED (m/s, m/s^2), the course psi_i (rad),
+        the ground speed s (m/s) and the pitch attitude theta_hat (rad)."""
+        psi_d = np.arctan2(p_d[:, 1], p_d[:, 0])
+        ff_roll = np.arctan(desired_course_rate(p_d, p_d_dot) * s / G) * np.cos(theta_hat)
+        return self.pid.step(wrap_pi(psi_d - psi_i), feedforward=ff_roll)
+
+
+def rc_frames(
+    encoders: list[RcOverrideEncoder], roll: Array, pitch: Array, throttle: Array,
+    fbwa: FBWAParams,
+) -> tuple[Array, list[bytes | None]]:  # fmt: skip
+    """The FBWA's PWM (n, 3) us (roll, pitch, throttle, rounded) for roll and pitch targets (rad)
+    and throttle fractions, and one RC_CHANNELS_OVERRIDE frame per aircraft; a row that is not
+    finite gets no frame (None: the FBWA keeps the last one; the loop's finite check ends the
+    run)."""
+    pwm = np.stack(
+        [roll_pwm(roll, fbwa), pitch_pwm(pitch, fbwa), throttle_pwm(throttle, fbwa)], axis=1
+    )
+    pwm = np.rint(pwm)
+    ok = np.isfinite(pwm).all(axis=1).tolist()
+    rows = pwm.tolist()
+    frames = [e.encode(*rows[k]) if ok[k] else None for k, e in enumerate(encoders)]
+    return pwm, frames
+
+
 class MiddleLoop:
     """Sec. VI middle loop for n aircraft at period ``dt`` (s)."""
 
@@ -104,7 +140,7 @@ class MiddleLoop:
         self.p = params or MiddleLoopParams()
         self.fbwa = fbwa or FBWAParams()
         self.pitch = PID(n, self.p.pitch, dt)
-        self.roll = PID(n, self.p.roll, dt)
+        self.roll = CourseLoop(n, self.p.roll, dt)
         self.throttle = PID(n, self.p.throttle, dt)
         systems = target_systems or list(range(1, n + 1))
         self.encoders = [RcOverrideEncoder(target_system=s) for s in systems]
@@ -131,11 +167,9 @@ class MiddleLoop:
         p = self.p
         theta_i, psi_i = course_angles(velocity)
         theta_d = np.arcsin(clamp(-p_d[:, 2] / s_d, -1.0, 1.0))
-        psi_d = np.arctan2(p_d[:, 1], p_d[:, 0])
         s = row_norms(velocity)
         pitch_cmd = self.pitch.step(theta_d - theta_i, feedforward=theta_d)
-        ff_roll = np.arctan(desired_course_rate(p_d, p_d_dot) * s / G) * np.cos(theta_hat)
-        roll_cmd = self.roll.step(wrap_pi(psi_d - psi_i), feedforward=ff_roll)
+        roll_cmd = self.roll.step(p_d, p_d_dot, psi_i, s, theta_hat)
         u1 = u + airspeed - s
         u2 = clamp(u1, self.fbwa.AIRSPEED_MIN, self.fbwa.AIRSPEED_MAX)  # ARSPD_FBW_MIN / MAX
         s0 = p.TRIM_ARSPD_CM / 100.0
@@ -143,14 +177,5 @@ class MiddleLoop:
             p.TRIM_THROTTLE + p.T1 * (u2 - s0) + p.TECS_RLL2THR * (1.0 / np.cos(phi_hat) ** 2 - 1)
         )
         thr_cmd = self.throttle.step(u2 - airspeed, feedforward=ff_thr)
-        pwm = np.stack(
-            [roll_pwm(roll_cmd, self.fbwa), pitch_pwm(pitch_cmd, self.fbwa),
-             throttle_pwm(thr_cmd, self.fbwa)], axis=1,
-        )  # fmt: skip
-        pwm = np.rint(pwm)
-        # a non-finite command has no frame (the FBWA keeps the last one; the loop's finite check
-        # ends the run)
-        ok = np.isfinite(pwm).all(axis=1).tolist()
-        rows = pwm.tolist()
-        frames = [e.encode(*rows[k]) if ok[k] else None for k, e in enumerate(self.encoders)]
+        pwm, frames = rc_frames(self.encoders, roll_cmd, pitch_cmd, thr_cmd, self.fbwa)
         return MiddleLoopOutput(roll_cmd, pitch_cmd, thr_cmd, pwm, frames, u2)

@@ -52,6 +52,16 @@ KILL_AFTER_S = 5.0
 _POLL_S = 0.2  # how often the parent looks at the stop flag while it waits for workers
 
 
+def max_workers() -> int:
+    """The most local workers a batch may start: twice the cores this process may use (a run is
+    single-threaded, and each worker holds about 120 MB, so more only costs memory)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    return 2 * max(1, cores)
+
+
 class Stop:
     """A request to stop a batch, set from a signal handler (:meth:`request`) and read by the
     executors: ``signum`` is the first signal (None: not requested), ``urgent`` is set by a

@@ -3,8 +3,10 @@ nothing.
 
 Layout of the batch directory ``DIR``::
 
+    DIR/batch.json        what the batch is (manifest_of): written at its first start
+    DIR/.lock             held (fcntl.flock) by the batch running into DIR
     DIR/results.parquet   one row per run (written atomically after every finished run)
-    DIR/results.csv       the same table as CSV
+    DIR/results.csv       the same table as CSV (the fallback when the parquet is damaged)
     DIR/runs/<run_id>/    each run's directory (testbed.run_dir: summary.json,
                           timeseries.parquet, scenario.yaml, versions.json; and recording.rrd
                           with --record all, or failed runs' with --record failed)
@@ -14,15 +16,28 @@ A row: ``run_id``, ``index``, ``scenario``, ``seed``, the swept values (``swept.
 ``wall_time_s``, and every summary figure flattened with dots (``formation.rms_position_error_m``,
 ``agents.uav1.rms_position_error_m``, ``network.loss_fraction``, ...). Resume: running the same
 batch into the same ``DIR`` skips the run ids already in the table (``retry_failed`` reruns the
-failed ones).
+failed ones) and records, without running them again, runs whose directory is complete
+(``summary.json``) but which are not in the table (they finished as the batch was stopped).
+
+Safety: one batch at a time per ``DIR`` (the lock; a second is refused); a ``DIR`` whose
+``batch.json`` describes another batch (other scenarios or contents, sweep, seeds, ``--set``,
+``--duration`` or testbed version) is refused, naming what differs; an unreadable
+``results.parquet`` is replaced by ``results.csv`` when that reads, else refused. Stale staging
+directories of this batch's own naming (``runs/.<run_id>.staging-*``, ``.tmp-*``, ``.old-*``, left
+by killed workers) are removed at the start and end. Every refusal is a :class:`BatchError`,
+one line.
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
 import math
 import os
-from collections.abc import Callable, Sequence
+import re
+import shutil
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,9 +47,24 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
-from testbed.batch.executors import Executor
+from testbed import __version__
+from testbed.batch.executors import Executor, Stop
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: no lock
+    fcntl = None  # type: ignore[assignment]
 
 RESULTS = "results.parquet"
+RESULTS_CSV = "results.csv"
+MANIFEST = "batch.json"
+MANIFEST_SCHEMA = "testbed.batch/1"
+LOCK = ".lock"
+#: Staging names testbed.run_dir uses beside a run directory (``.<name>.staging-<pid>-<hex>``).
+_STAGING = re.compile(r"\.([0-9a-f]{16})\.(staging|tmp|old)-(\d+)-[0-9a-f]{8}")
+_RUN_LOCK = re.compile(r"\.[0-9a-f]{16}\.lock")
+_TABLE_TMP = re.compile(r"\.(results\.parquet|results\.csv|batch\.json)\.tmp-(\d+)")
+_STRING_COLUMNS = ("run_id", "scenario", "status", "error", "run_dir")
 KEY_METRICS = (
     "formation.rms_position_error_m",
     "formation.rms_interagent_error_m",
@@ -116,12 +146,58 @@ def _row(job: Job, summary: dict[str, Any] | None, error: str | None, wall: floa
     return row
 
 
-def read_results(out_dir: Path) -> list[dict[str, Any]]:
-    """The rows of ``DIR/results.parquet`` (none when it does not exist yet)."""
-    path = Path(out_dir) / RESULTS
-    if not path.exists():
+class BatchError(ValueError):
+    """A batch directory that cannot be used as asked (one line, naming the file)."""
+
+
+def read_results(out_dir: Path, warn: Callable[[str], None] | None = None) -> list[dict[str, Any]]:
+    """The rows of ``DIR/results.parquet`` (none when there is no table yet).
+
+    A parquet that cannot be read, or is not a results table (no ``run_id``), is replaced by
+    ``results.csv`` when that reads (``warn`` is told); else :class:`BatchError`. A directory
+    in place of either file is a BatchError too (it is never removed).
+    """
+    out_dir = Path(out_dir)
+    path, csv_path = out_dir / RESULTS, out_dir / RESULTS_CSV
+    for p in (path, csv_path):
+        if p.is_dir():
+            raise BatchError(f"{p}: is a directory, not a results table; move it aside")
+    if not path.exists() and not csv_path.exists():
         return []
-    return pq.read_table(path).to_pylist()
+    problem = "is missing"
+    if path.exists():
+        try:
+            return _table_rows(pq.read_table(path))
+        except (OSError, ValueError, pa.ArrowException) as exc:
+            problem = f"is not a readable results table ({_one_line(exc)})"
+    try:
+        options = pacsv.ConvertOptions(column_types=dict.fromkeys(_STRING_COLUMNS, pa.string()),
+                                       strings_can_be_null=True)  # fmt: skip
+        rows = _table_rows(pacsv.read_csv(csv_path, convert_options=options))
+    except (OSError, ValueError, pa.ArrowException) as exc:
+        why = "is missing" if not csv_path.exists() else f"cannot replace it ({_one_line(exc)})"
+        raise BatchError(
+            f"{path}: {problem} and {csv_path.name} {why}; move them aside to start the table "
+            "again (the run directories stay)"
+        ) from None
+    if warn is not None:
+        warn(f"{path}: {problem}; recovered {len(rows)} row(s) from {csv_path.name}")
+    return rows
+
+
+def _table_rows(table: pa.Table) -> list[dict[str, Any]]:
+    """The rows of a results table; ValueError when it has no usable ``run_id`` column."""
+    if "run_id" not in table.column_names:
+        raise ValueError("no run_id column")
+    rows = table.to_pylist()
+    if any(not isinstance(r["run_id"], str) or not r["run_id"] for r in rows):
+        raise ValueError("a row without a run_id")
+    return rows
+
+
+def _one_line(exc: BaseException | str) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= 200 else text[:197] + "..."
 
 
 def write_results(out_dir: Path, rows: list[dict[str, Any]]) -> None:
@@ -142,20 +218,203 @@ def write_results(out_dir: Path, rows: list[dict[str, Any]]) -> None:
             values = [None if v is None else str(v) for v in values]
         columns[name] = values
     table = pa.table(columns)
-    for name, write in ((RESULTS, pq.write_table), ("results.csv", pacsv.write_csv)):
+    for name, write in ((RESULTS, pq.write_table), (RESULTS_CSV, pacsv.write_csv)):
         tmp = out_dir / f".{name}.tmp-{os.getpid()}"
         write(table, tmp)
         tmp.replace(out_dir / name)
 
 
+# ---------------------------------------------------------------------------------------------
+# The batch directory: what it holds (batch.json), who writes it (the lock), stale staging
+
+
+def manifest_of(
+    scenarios: Sequence[str],
+    sweep: str | Path | None,
+    seeds: int | None,
+    overrides: Sequence[str],
+    duration_s: float | None,
+) -> dict[str, Any]:
+    """``batch.json``: what a batch is, as given on the command line: each scenario's resolved
+    path and the SHA-256 of its file, the sweep file's, ``--seeds``, ``--set``, ``--duration``
+    and the testbed version. Two batches with equal manifests have the same runs."""
+    from testbed.batch.sweep import resolve_sweep_path
+    from testbed.scenario import resolve_scenario_path
+
+    def file_of(path: Path) -> dict[str, str]:
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        return {"path": str(path.resolve()), "sha256": digest}
+
+    return {
+        "schema": MANIFEST_SCHEMA,
+        "testbed": __version__,
+        "scenarios": [file_of(resolve_scenario_path(s)) for s in scenarios],
+        "sweep": None if sweep is None else file_of(resolve_sweep_path(sweep)),
+        "seeds": seeds,
+        "overrides": list(overrides),
+        "duration_s": duration_s,
+    }
+
+
+def _manifest_differences(now: dict[str, Any], then: dict[str, Any]) -> list[str]:
+    """What differs between two manifests, as ``what: X now, Y in batch.json`` texts."""
+
+    def names(files: list[dict[str, str]] | None) -> str:
+        return ", ".join(Path(f.get("path", "?")).name for f in files or []) or "none"
+
+    out = []
+    if now.get("testbed") != then.get("testbed"):
+        out.append(f"testbed version {now.get('testbed')} now, {then.get('testbed')} there")
+    for key, label in (("scenarios", "scenarios"), ("sweep", "--sweep")):
+        a, b = now.get(key), then.get(key)
+        a_list = a if isinstance(a, list) else [a] if a else []
+        b_list = b if isinstance(b, list) else [b] if b else []
+        if [f.get("sha256") for f in a_list] != [f.get("sha256") for f in b_list]:
+            if names(a_list) == names(b_list):
+                out.append(f"{label} {names(a_list)}: the file's content changed")
+            else:
+                out.append(f"{label} {names(a_list)} now, {names(b_list)} there")
+    for key, label, default in (("seeds", "--seeds", "not given"),
+                                ("overrides", "--set", "none"),
+                                ("duration_s", "--duration", "not given")):  # fmt: skip
+        a, b = now.get(key), then.get(key)
+        if a != b:
+            shown = [default if v in (None, []) else " ".join(v) if isinstance(v, list) else
+                     f"{v:g}" if isinstance(v, float) else str(v) for v in (a, b)]  # fmt: skip
+            out.append(f"{label} {shown[0]} now, {shown[1]} there")
+    return out
+
+
+def _check_manifest(out_dir: Path, manifest: dict[str, Any] | None) -> None:
+    """Refuse a ``DIR`` that holds another batch; record ``manifest`` in a new one."""
+    path = out_dir / MANIFEST
+    if path.exists() or path.is_symlink():
+        try:
+            then = json.loads(path.read_text(encoding="utf-8"))
+            if not isinstance(then, dict) or then.get("schema") != MANIFEST_SCHEMA:
+                raise ValueError(f"not a {MANIFEST_SCHEMA} manifest")
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise BatchError(f"{path}: cannot tell what batch --out holds ({_one_line(exc)})"
+                             ) from None  # fmt: skip
+        if manifest is None:
+            raise BatchError(f"{out_dir}: holds a testbed batch ({MANIFEST}); use another folder")
+        differ = _manifest_differences(manifest, then)
+        if differ:
+            raise BatchError(
+                f"--out {out_dir} holds a different batch ({path}): {'; '.join(differ)}; resume "
+                "with the same command, or use another --out"
+            )
+        return
+    if manifest is None:
+        return
+    if (out_dir / RESULTS).exists() or (out_dir / RESULTS_CSV).exists():
+        raise BatchError(
+            f"--out {out_dir}: has a results table but no {MANIFEST} (written by testbed regress "
+            "or an older testbed), so what it holds is unknown; use another --out"
+        )
+    tmp = out_dir / f".{MANIFEST}.tmp-{os.getpid()}"
+    tmp.write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
+@contextlib.contextmanager
+def _locked(out_dir: Path) -> Iterator[None]:
+    """Hold ``DIR/.lock`` (an exclusive ``flock``; released when the process ends, however it
+    ends). BatchError when another process holds it."""
+    path = out_dir / LOCK
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise BatchError(f"{path}: cannot open the batch lock ({exc.strerror or exc})") from None
+    try:
+        if fcntl is not None:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.read(fd, 32).decode(errors="replace").strip()
+                by = f" by process {holder}" if holder.isdigit() else ""
+                raise BatchError(
+                    f"--out {out_dir}: another batch is running into it ({path} is held{by}); "
+                    "wait for it to end or use another --out"
+                ) from None
+            except OSError as exc:
+                raise BatchError(f"{path}: cannot lock it ({exc.strerror or exc})") from None
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)
+
+
+def clean_staging(out_dir: Path) -> int:
+    """Remove what killed workers and writers left in ``DIR``, only names of the batch's own
+    patterns whose process (the pid in the name) is gone: ``runs/.<run_id>.staging-*`` and
+    ``.tmp-*`` directories, ``runs/.<run_id>.lock`` files, the table's temporary files. An
+    ``runs/.<run_id>.old-*`` goes back to ``runs/<run_id>`` when that is missing (a replacement
+    cut short), else it is removed. Call with the lock held. Returns how many."""
+    count = 0
+    runs = out_dir / "runs"
+    for item in sorted(runs.iterdir()) if runs.is_dir() else ():
+        if item.is_symlink():
+            continue
+        match = _STAGING.fullmatch(item.name)
+        if match is not None and item.is_dir() and not _alive(int(match.group(3))):
+            target = runs / match.group(1)
+            if match.group(2) == "old" and not target.exists():
+                item.rename(target)
+            else:
+                shutil.rmtree(item, ignore_errors=True)
+            count += 1
+        elif _RUN_LOCK.fullmatch(item.name) and item.is_file():
+            holder = item.read_text(errors="replace").strip()
+            if not (holder.isdigit() and _alive(int(holder))):
+                item.unlink(missing_ok=True)
+                count += 1
+    for item in out_dir.iterdir():
+        match = _TABLE_TMP.fullmatch(item.name)
+        if match and item.is_file() and not item.is_symlink() and not _alive(int(match.group(2))):
+            item.unlink(missing_ok=True)
+            count += 1
+    return count
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` may still be running (this one counts as gone: what it left
+    behind here is stale, since it holds the lock and runs nothing at that moment)."""
+    if pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (OSError, OverflowError):
+        return True
+    return True
+
+
+def _finished(job: Job) -> dict[str, Any] | None:
+    """The summary of a complete run directory of ``job`` (None when there is none)."""
+    path = Path(job.run_dir) / "summary.json"
+    try:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    return summary if isinstance(summary, dict) and "status" in summary else None
+
+
 @dataclass
 class BatchOutcome:
-    """What a batch did: every row of the table, and how many ran now, skipped, failed."""
+    """What a batch did: every row of the table, and how many ran now, skipped (already in the
+    table), recovered (complete run directories not in the table), failed; when a stop was
+    requested, ``interrupted`` is its signal and ``left`` the runs not done."""
 
     rows: list[dict[str, Any]]
     ran: int
     skipped: int
     failed: int
+    recovered: int = 0
+    interrupted: int | None = None
+    left: int = 0
 
 
 def run_batch(
@@ -166,46 +425,107 @@ def run_batch(
     retry_failed: bool = False,
     progress: bool = False,
     job_fn: Callable[[Job], Any] = run_job,
+    stop: Stop | None = None,
+    manifest: dict[str, Any] | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> BatchOutcome:
-    """Run ``specs`` (RunSpecs) not yet in ``DIR``'s table; the table is rewritten after each."""
+    """Run ``specs`` (RunSpecs) not yet in ``DIR``'s table; the table is rewritten after each.
+
+    Holds ``DIR/.lock`` throughout. ``manifest`` (:func:`manifest_of`): recorded in a new
+    ``DIR``, compared with an existing one. ``stop``: set by the caller's signal handlers; the
+    executor stops handing out runs, the runs that finish are recorded (also those whose result
+    was cut off but whose run directory is complete), staging is cleaned, and the outcome says
+    ``interrupted``. Raises :class:`BatchError` (nothing run) for a ``DIR`` that cannot be used.
+    """
     out_dir = Path(out_dir)
-    (out_dir / "runs").mkdir(parents=True, exist_ok=True)
-    rows = {r["run_id"]: r for r in read_results(out_dir)}
+    try:
+        (out_dir / "runs").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BatchError(f"--out {out_dir}: cannot create it ({exc.strerror or exc})") from None
+    with _locked(out_dir):
+        _check_manifest(out_dir, manifest)
+        clean_staging(out_dir)
+        return _run_locked(specs, out_dir, executor, record, retry_failed, progress, job_fn,
+                           stop, warn)  # fmt: skip
+
+
+def _run_locked(
+    specs: Sequence[Any],
+    out_dir: Path,
+    executor: Executor,
+    record: str,
+    retry_failed: bool,
+    progress: bool,
+    job_fn: Callable[[Job], Any],
+    stop: Stop | None,
+    warn: Callable[[str], None] | None,
+) -> BatchOutcome:
+    rows = {r["run_id"]: r for r in read_results(out_dir, warn)}
+    changed = False
     todo = []
+    recovered = 0
     for spec in specs:
         old = rows.get(spec.run_id)
         if old is not None and not (retry_failed and old.get("status") != "completed"):
             continue
-        todo.append(Job(spec, str(out_dir / "runs" / spec.run_id), record))
-    skipped = len(specs) - len(todo)
+        job = Job(spec, str(out_dir / "runs" / spec.run_id), record)
+        summary = _finished(job) if old is None else None
+        if summary is not None:  # finished, but the batch stopped before recording it
+            rows[spec.run_id] = _row(job, summary, None, _wall(summary))
+            recovered += 1
+            changed = True
+            continue
+        todo.append(job)
+    skipped = len(specs) - len(todo) - recovered
     bar = None
     if progress and todo:
         from tqdm import tqdm
 
         bar = tqdm(total=len(todo), unit="run", desc=out_dir.name, leave=False)
     failed = 0
+    recorded: set[str] = set()
 
     def on_done(job: Job, summary: Any, error: str | None) -> None:
-        nonlocal failed
-        wall = float(summary.get("wall_time_s", math.nan)) if summary else math.nan
-        row = _row(job, summary, error, wall)
+        nonlocal failed, changed
+        row = _row(job, summary, error, _wall(summary))
         if row["status"] != "completed":
             failed += 1
         rows[job.spec.run_id] = row
+        recorded.add(job.key)
+        changed = True
         write_results(out_dir, list(rows.values()))
         if bar is not None:
             bar.set_postfix_str(f"{failed} failed", refresh=False)
             bar.update(1)
 
     try:
-        if todo:
-            executor.run(job_fn, todo, on_done)
+        if todo and not (stop is not None and stop.requested):
+            if stop is None:
+                executor.run(job_fn, todo, on_done)
+            else:
+                executor.run(job_fn, todo, on_done, stop)  # type: ignore[call-arg]
     finally:
         if bar is not None:
             bar.close()
-    if not todo and rows:
-        write_results(out_dir, list(rows.values()))
-    return BatchOutcome(list(rows.values()), len(todo), skipped, failed)
+        for job in todo:  # the result was cut off, but the run directory is complete
+            if job.key not in recorded and (summary := _finished(job)) is not None:
+                rows[job.spec.run_id] = _row(job, summary, None, _wall(summary))
+                recorded.add(job.key)
+                failed += summary.get("status") != "completed"
+                changed = True
+        clean_staging(out_dir)
+        if changed or (not todo and rows):
+            write_results(out_dir, list(rows.values()))
+    ids = {spec.run_id for spec in specs}
+    left = len(ids - rows.keys())
+    interrupted = stop.signum if stop is not None and stop.requested else None
+    return BatchOutcome(list(rows.values()), len(recorded), skipped, failed, recovered,
+                        interrupted, left)  # fmt: skip
+
+
+def _wall(summary: dict[str, Any] | None) -> float:
+    value = summary.get("wall_time_s") if summary else None
+    return float(value) if isinstance(value, int | float) else math.nan
 
 
 def closing_table(rows: list[dict[str, Any]], metrics: Sequence[str] = KEY_METRICS) -> str:

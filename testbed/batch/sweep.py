@@ -35,9 +35,13 @@ so appending a parameter leaves the earlier ones' values unchanged.
 
 :func:`expand` reads, validates and builds every run up front (:func:`testbed.build.build` once
 per point: the build does not depend on the seed), so a bad point stops the batch before
-anything runs. Every error is a :class:`ScenarioError` naming the sweep file, its field
-(``grid.environment.network.loss``, ``zip[0].leader.aircraft``, ``random.params.formation.gamma``)
-and its line. Two runs that resolve to the same scenario (equal run ids) are an error.
+anything runs; a batch of more than :data:`MAX_RUNS` runs is refused before anything is
+expanded (the product of the axis sizes, samples, seeds and scenarios is computed first), and
+the YAML itself is bounded by :func:`testbed.scenario.load_yaml` (aliases counted at every use,
+:data:`testbed.limits.MAX_YAML_NODES`). Every error is a :class:`ScenarioError` naming the
+sweep file, its field (``grid.environment.network.loss``, ``zip[0].leader.aircraft``,
+``random.params.formation.gamma``) and its line. Two runs that resolve to the same scenario
+(equal run ids) are an error.
 """
 
 from __future__ import annotations
@@ -75,6 +79,11 @@ SECTIONS = ("name", "description", "seeds", "grid", "zip", "random")
 RANDOM_KEYS = ("samples", "seed", "params")
 DISTRIBUTIONS = ("uniform", "normal", "choice")
 MAX_SEED = 2**63 - 1
+#: Runs one batch may expand to (scenarios x points x seeds), checked before anything is
+#: expanded: 100 000 runs of the shortest scenarios are already days of work on a few cores.
+MAX_RUNS = 100_000
+#: Seeds per point (``--seeds``, ``seeds:``), and samples of ``random`` (each at most MAX_RUNS).
+MAX_SEEDS = MAX_SAMPLES = MAX_RUNS
 _PATH = re.compile(r"[A-Za-z0-9_\-]+(?:\.[A-Za-z0-9_\-]+)*")
 _NAME = re.compile(r"[A-Za-z0-9_.\-]{1,100}")
 
@@ -243,7 +252,7 @@ class _Parser:
             raise self.fail(("description",), "description", "expected text")
         seeds = data.get("seeds")
         if "seeds" in data:
-            seeds = self.whole(data["seeds"], ("seeds",), "seeds", 1, 1_000_000)
+            seeds = self.whole(data["seeds"], ("seeds",), "seeds", 1, MAX_SEEDS)
         axes: list[Axis] = []
         random = None
         for key, value in data.items():  # file order: the axes' order
@@ -331,7 +340,8 @@ class _Parser:
                 )  # fmt: skip
         if "samples" not in section:
             raise self.fail(loc, "random.samples", "required field is missing")
-        samples = self.whole(section["samples"], (*loc, "samples"), "random.samples", 1, 10**7)
+        samples = self.whole(section["samples"], (*loc, "samples"), "random.samples", 1,
+                             MAX_SAMPLES)  # fmt: skip
         seed = self.whole(section.get("seed", 0), (*loc, "seed"), "random.seed", 0, MAX_SEED)
         params = section.get("params")
         if not isinstance(params, dict) or not params:
@@ -582,6 +592,17 @@ def expand(
         raise ScenarioError("--seeds", None, f"expected a whole number, got {n_seeds!r}")
     if n_seeds is not None and n_seeds < 1:
         raise ScenarioError("--seeds", None, f"must be >= 1, got {n_seeds}")
+    if n_seeds is not None and n_seeds > MAX_SEEDS:
+        raise ScenarioError("--seeds", None, f"at most {MAX_SEEDS}, got {n_seeds}")
+    n_points = len(sweep) if sweep is not None else 1
+    total = len(scenarios) * n_points * (n_seeds or 1)
+    if total > MAX_RUNS:
+        raise ScenarioError(
+            sweep.source if sweep is not None else "--seeds", None,
+            f"the batch would be {total} runs ({len(scenarios)} scenario(s) x {n_points} "
+            f"point(s) x {n_seeds or 1} seed(s)), more than the {MAX_RUNS} a batch may have; "
+            "split it into several batches",
+        )  # fmt: skip
     base_overrides = list(base_overrides)
     if sweep is not None:
         _check_base_overrides(sweep, base_overrides)

@@ -256,6 +256,71 @@ class BroadcastBlock:
         return None
 
 
+STALE_POLICIES = ("hold", "straight", "turn", "decay")
+"""What a follower assumes of the leader once its newest packet is older than
+``leader_stale_after_s`` (before that, and for ``hold`` always, the position is dead-reckoned
+at the last velocity and the other signals are held):
+
+- ``hold``: the last estimate's turn terms (q_g_ddot, R_g_dot, R_g_ddot) stay as they were, so
+  the law keeps turning its reference while the extrapolated leader flies straight;
+- ``straight``: the leader flies straight at its last velocity; the turn terms are zero;
+- ``turn``: the leader keeps turning at its last turn rate (a constant-turn-rate model), every
+  signal consistent with that arc;
+- ``decay``: the turn rate fades as exp(-age / leader_decay_s), so the predicted heading change
+  is at most omega_0 * leader_decay_s.
+
+See :meth:`EnvironmentSensingBlock._stale_leader`.
+"""
+
+
+def stale_leader_signals(
+    policy: str, q0: Array, v0: Array, R0: Array, R0_dot: Array, age: Array, tau_s: float
+) -> tuple[Array, Array, Array, Array, Array, Array]:
+    """The leader's signals ``age`` (k,) s after its last estimate (q0, v0 (k, 3) m, m/s in E;
+    R0, R0_dot (k, 3, 3)) under a stale policy of :data:`STALE_POLICIES` other than ``hold``:
+    a horizontal turn at rate omega(s) from the last sample at the same horizontal and vertical
+    speed. omega(0) = omega_0 is the last estimate's turn rate, read from R0_dot R0^T (a yaw
+    rate about the NED down axis, rad/s); omega(s) is 0 (``straight``), omega_0 (``turn``, a
+    constant-turn-rate model) or omega_0 exp(-s / tau_s) (``decay``). Returns (q_g, q_g_dot,
+    q_g_ddot, R_g, R_g_dot, R_g_ddot) consistent with that motion: q_g_ddot = omega S v,
+    R_g_dot = omega S R_g, R_g_ddot = (omega_dot S + omega^2 S^2) R_g, S the cross product by e3.
+    The heading is integrated by Simpson's rule on 33 points (exact to ~1e-7 m here)."""
+    if policy not in STALE_POLICIES or policy == "hold":
+        raise ValueError(f"no stale-leader motion for policy {policy!r}")
+    W = np.einsum("kab,kcb->kac", R0_dot, R0)
+    omega0 = 0.5 * (W[:, 1, 0] - W[:, 0, 1])
+    if policy == "straight":
+        omega0 = np.zeros_like(omega0)
+    K = 33
+    s = age[:, None] * np.linspace(0.0, 1.0, K)[None, :]
+    if policy == "decay":
+        theta = omega0[:, None] * tau_s * (1.0 - np.exp(-s / tau_s))
+        omega = omega0 * np.exp(-age / tau_s)
+        omega_dot = -omega / tau_s
+    else:
+        theta = omega0[:, None] * s
+        omega, omega_dot = omega0, np.zeros_like(omega0)
+    psi = np.arctan2(v0[:, 1], v0[:, 0])[:, None] + theta
+    v_h = np.hypot(v0[:, 0], v0[:, 1])
+    weights = np.ones(K)
+    weights[1:-1:2], weights[2:-1:2] = 4.0, 2.0
+    h = age / (K - 1) / 3.0
+    q = np.array(q0, dtype=float, copy=True)
+    q[:, 0] += v_h * h * (np.cos(psi) @ weights)
+    q[:, 1] += v_h * h * (np.sin(psi) @ weights)
+    q[:, 2] += v0[:, 2] * age
+    v = np.stack([v_h * np.cos(psi[:, -1]), v_h * np.sin(psi[:, -1]), v0[:, 2]], axis=1)
+    R = velocity_frames(v)
+    S = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    SR = np.einsum("ab,kbc->kac", S, R)
+    acc = omega[:, None] * (v @ S.T)
+    R_dot = omega[:, None, None] * SR
+    R_ddot = omega_dot[:, None, None] * SR + (omega**2)[:, None, None] * np.einsum(
+        "ab,kbc->kac", S, SR
+    )
+    return q, v, acc, R, R_dot, R_ddot
+
+
 class EnvironmentSensingBlock:
     """What each follower knows at the control rate, through its receiver and the network."""
 
@@ -279,6 +344,9 @@ class EnvironmentSensingBlock:
         use_velocity_frames: bool,
         origin_alt_m: float,
         leader_truth: bool = False,
+        leader_stale: str = "hold",
+        leader_stale_after_s: float = 0.5,
+        leader_decay_s: float = 2.5,
     ) -> None:
         self.graph = graph
         self.d = d
@@ -292,6 +360,11 @@ class EnvironmentSensingBlock:
         self.use_velocity_frames = use_velocity_frames
         self.origin_alt_m = origin_alt_m
         self.leader_truth = leader_truth  # leader.signals: truth bypasses the network
+        if leader_stale not in STALE_POLICIES:
+            raise ValueError(f"leader_stale must be one of {', '.join(STALE_POLICIES)}")
+        self.leader_stale = leader_stale
+        self.leader_stale_after_s = float(leader_stale_after_s)
+        self.leader_decay_s = float(leader_decay_s)
         sensed = (keys.SENSED_AGENTS, keys.SENSED_NEIGHBOURS, keys.SENSED_LEADER)
         own = () if airspeed is None else (keys.ESTIMATE_AIRSPEED,)
         self.inputs = tuple(dict.fromkeys(
@@ -417,6 +490,11 @@ class EnvironmentSensingBlock:
             q_g[moving] = bank.q_g[moving] + bank.q_g_dot[moving] * age[moving, None]
         signals = [q_g, bank.q_g_dot.copy(), bank.q_g_ddot.copy(), bank.R_g.copy(),
                    bank.R_g_dot.copy(), bank.R_g_ddot.copy()]  # fmt: skip
+        if self.leader_stale != "hold":
+            stale = np.isfinite(age) & (age > self.leader_stale_after_s)
+            if stale.any():
+                for k, value in enumerate(self._stale_leader(stale, age[stale])):
+                    signals[k][stale] = value
         deaf = bank.seen == 0
         if deaf.any():  # never heard the leader: hold course (p_d = own velocity)
             R_i = own.R[deaf]
@@ -427,6 +505,15 @@ class EnvironmentSensingBlock:
             signals[4][deaf] = 0.0
             signals[5][deaf] = 0.0
         return LeaderSignals(*signals)
+
+    def _stale_leader(self, rows: NDArray, age: Array) -> tuple[Array, ...]:
+        """The leader's signals for ``rows`` whose newest sample is ``age`` (k,) s old, under
+        the stale policy (:func:`stale_leader_signals` of the bank's last estimate)."""
+        bank = self.leader_bank
+        return stale_leader_signals(
+            self.leader_stale, bank.q_g[rows], bank.q_g_dot[rows], bank.R_g[rows],
+            bank.R_g_dot[rows], age, self.leader_decay_s,
+        )  # fmt: skip
 
     def _neighbours(self, t: float, own: AgentStates, leader: LeaderSignals) -> NeighbourData:
         g = self.graph

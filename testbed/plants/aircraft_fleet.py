@@ -76,6 +76,7 @@ class AircraftFleet:
         self.aircraft = aircraft
         self.ids = list(ids) if ids is not None else [f"aircraft {k}" for k in range(len(aircraft))]
         self.failed: tuple[int, str] | None = None
+        self.impact: dict[str, float] = {}  # how the failed aircraft met the ground, if it did
         self._getters = [a.getter(k) for a in aircraft for k in _PUBLISH_KEYS]
         self._setters = [s for a in aircraft for s in a.command_setters()]
         # (engaged, roll, pitch, throttle PWM) nodes, or None
@@ -163,11 +164,13 @@ class AircraftFleet:
         self._checks = [(a.getter("h_agl"), a.getter("wow")) for a in live]
 
     def report(self, record) -> Report | None:
-        """``failed``: the aircraft whose FDM ended the run and how (None when none did)."""
+        """``failed``: the aircraft whose FDM ended the run and how (None when none did); after
+        ground contact (``landed``, ``crashed``) also its sink rate (m/s), roll and pitch (deg)
+        at contact."""
         if self.failed is None:
             return None
         index, status = self.failed
-        return Report("failed", {"aircraft": self.ids[index], "status": status})
+        return Report("failed", {"aircraft": self.ids[index], "status": status, **self.impact})
 
     def _check(self) -> str | None:
         for k, a in enumerate(self.aircraft):
@@ -176,5 +179,9 @@ class AircraftFleet:
             status = a.status()
             if status is not None:
                 self.failed = (k, status)
+                if status in ("landed", "crashed"):
+                    sink, roll, pitch = a.contact()
+                    self.impact = {"sink_rate_mps": sink, "roll_deg": math.degrees(roll),
+                                   "pitch_deg": math.degrees(pitch)}  # fmt: skip
                 return status
         return None

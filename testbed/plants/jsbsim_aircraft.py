@@ -13,15 +13,17 @@ property catalog at load time.
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import re
-import shutil
+import stat
 import sys
 import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from xml.etree import ElementTree
 
 import jsbsim
 import numpy as np
@@ -30,6 +32,15 @@ from scipy.optimize import least_squares
 
 from testbed.data_files import data_folder
 from testbed.geodesy import Origin
+from testbed.limits import (
+    MAX_AIRCRAFT_BYTES,
+    MAX_AIRCRAFT_FILES,
+    MAX_TABLE_ROWS,
+    InputLimitError,
+    file_kind,
+    read_regular_file,
+    size_text,
+)
 from testbed.units import FT, KG_PER_SLUG, LBF
 
 Array = NDArray[np.float64]
@@ -88,6 +99,15 @@ CALM_WIND = ("atmosphere/wind-north-fps", "atmosphere/wind-east-fps", "atmospher
 RUNNING = "propulsion/set-running"
 WRITTEN = (CMD_AILERON, CMD_ELEVATOR, CMD_THROTTLE, CMD_PITCH_TRIM, *IC.values(), *SEEDS,
            *CALM_WIND)  # fmt: skip
+
+
+# Ground contact counts as ``landed`` (not ``crashed``) when it is gentle: a sink rate at contact
+# of at most 10 ft/s (3.048 m/s, the largest design landing descent velocity 14 CFR 23.473(d)
+# asks of a light aeroplane's landing gear) with the attitude of a controlled belly landing (bank
+# within 30 deg, pitch within the +-20 deg of the paper's FBWA limits, Sec. V).
+LANDED_SINK_MPS = 10.0 * FT
+LANDED_ROLL_RAD = math.radians(30.0)
+LANDED_PITCH_RAD = math.radians(20.0)
 
 
 class AircraftError(ValueError):
@@ -153,11 +173,104 @@ def find_aircraft(name: str, search_dirs: tuple[Path, ...] = ()) -> Path:
     raise AircraftError(f"unknown aircraft '{name}' (available: {known})")
 
 
-def _with_systems(root: Path, name: str, systems: tuple[str, ...], tmp: Path) -> Path:
+_TABLES_CHECKED: dict[tuple[str, int, int], str | None] = {}  # (path, size, mtime) -> problem
+
+
+def check_aircraft_folder(folder: Path) -> list[tuple[Path, bool]]:
+    """The files and folders of an aircraft folder, (path relative to ``folder``, is a folder),
+    parents first and ``__pycache__`` left out, after checking that JSBSim can read it in
+    bounded time (docs/scenarios.md, "Limits"; :mod:`testbed.limits`).
+
+    Raises AircraftError naming the entry when the folder holds anything but regular files,
+    folders and links to regular files (a FIFO, a device, a link to ``/dev/zero``, to a folder or
+    to nothing), more than MAX_AIRCRAFT_FILES entries or MAX_AIRCRAFT_BYTES in all (a link
+    counts as the file it names), or an XML file with a ``<tableData>`` of more than
+    MAX_TABLE_ROWS rows. Nothing is read but the XML files, and those only once sized.
+    """
+    entries: list[tuple[Path, bool]] = []
+    total = 0
+    pending = [Path()]
+    while pending:
+        here = pending.pop()
+        try:
+            with os.scandir(folder / here) as listing:
+                found = sorted(listing, key=lambda e: e.name)
+        except OSError as exc:
+            raise AircraftError(f"cannot list {folder / here}: {exc.strerror or exc}") from None
+        for entry in found:
+            rel = here / entry.name
+            if entry.name == "__pycache__":
+                continue
+            if len(entries) >= MAX_AIRCRAFT_FILES:
+                raise AircraftError(f"{folder} holds more than {MAX_AIRCRAFT_FILES} files")
+            link = entry.is_symlink()
+            try:  # a link: what it names (the walk itself never follows one)
+                info = os.stat(entry.path) if link else entry.stat(follow_symlinks=False)
+            except OSError:
+                raise AircraftError(f"{folder}: {rel} is a link to nothing") from None
+            is_dir = stat.S_ISDIR(info.st_mode) and not link
+            if not is_dir and not stat.S_ISREG(info.st_mode):
+                what = ("a link to " if link else "") + file_kind(info.st_mode)
+                raise AircraftError(f"{folder}: {rel} is {what}; an aircraft folder may hold "
+                                    "only files, folders and links to files")  # fmt: skip
+            if is_dir:
+                pending.append(rel)
+            else:
+                total += info.st_size
+                if total > MAX_AIRCRAFT_BYTES:
+                    raise AircraftError(f"{folder} holds more than {size_text(MAX_AIRCRAFT_BYTES)}"
+                                        " of files")  # fmt: skip
+            entries.append((rel, is_dir))
+    for rel, is_dir in entries:
+        if not is_dir and rel.suffix.lower() == ".xml":
+            problem = _table_problem(folder / rel)
+            if problem:
+                raise AircraftError(f"{folder}: {rel}: {problem}")
+    return entries
+
+
+def _table_problem(path: Path) -> str | None:
+    """Why the ``<tableData>`` of an XML file are too large for JSBSim, or None (also for XML
+    that does not parse: JSBSim then says what is wrong with it)."""
+    info = os.stat(path)
+    key = (os.path.realpath(path), info.st_size, info.st_mtime_ns)
+    if key not in _TABLES_CHECKED:
+        problem = None
+        try:
+            text = read_regular_file(path, MAX_AIRCRAFT_BYTES)
+            for _, elem in ElementTree.iterparse(io.BytesIO(text), events=("end",)):
+                if elem.tag == "tableData":
+                    rows = sum(1 for line in (elem.text or "").splitlines() if line.strip())
+                    if rows > MAX_TABLE_ROWS:
+                        problem = (f"a <tableData> has {rows} rows, more than the "
+                                   f"{MAX_TABLE_ROWS} allowed (JSBSim's load time grows with the "
+                                   "square of the rows)")  # fmt: skip
+                        break
+                    elem.clear()
+        except (ElementTree.ParseError, InputLimitError, OSError):
+            pass
+        _TABLES_CHECKED[key] = problem
+    return _TABLES_CHECKED[key]
+
+
+def _with_systems(
+    root: Path, name: str, systems: tuple[str, ...], tmp: Path, entries: list[tuple[Path, bool]]
+) -> Path:
     """A copy of the aircraft folder ``root/name`` under ``tmp`` whose model XML has
     ``systems`` inserted before its ``<flight_control>`` (or at its end when it has none);
-    returns the new aircraft root (``tmp``)."""
-    shutil.copytree(root / name, tmp / name, ignore=shutil.ignore_patterns("__pycache__"))
+    returns the new aircraft root (``tmp``). ``entries``: the folder as
+    :func:`check_aircraft_folder` listed it; links are copied as the files they name (each read
+    as a regular file of bounded size: never a device, whatever the link names by now)."""
+    (tmp / name).mkdir()
+    for rel, is_dir in entries:
+        if is_dir:
+            (tmp / name / rel).mkdir()
+        else:
+            try:
+                data = read_regular_file(root / name / rel, MAX_AIRCRAFT_BYTES)
+            except (InputLimitError, OSError) as exc:
+                raise AircraftError(f"{root / name}: {rel}: {exc}") from None
+            (tmp / name / rel).write_bytes(data)
     xml_path = tmp / name / f"{name}.xml"
     # bytes kept as they are whatever the file's declared encoding (systems are ASCII)
     text = xml_path.read_text(encoding="utf-8", errors="surrogateescape")
@@ -258,6 +371,10 @@ class JSBSimAircraft:
         changed: a copy of its folder with the systems added is loaded."""
         root = find_aircraft(name, tuple(search_dirs)).resolve()  # JSBSim resolves relative
         # paths against its own root directory, not the working directory
+        try:
+            entries = check_aircraft_folder(root / name)
+        except AircraftError as exc:
+            raise AircraftError(f"aircraft '{name}': {exc}") from None
         self.name = name
         self.dt = dt
         self.origin = origin or Origin()
@@ -268,8 +385,8 @@ class JSBSimAircraft:
         fdm.set_systems_path(str(root / name))
         fdm.set_dt(dt)  # before loading: the models size their servo delay lines from dt
         with native_output() as chatter, tempfile.TemporaryDirectory(prefix="testbed-") as tmp:
-            fdm.set_aircraft_path(str(root if not systems else _with_systems(root, name, systems,
-                                                                           Path(tmp))))  # fmt: skip
+            where = root if not systems else _with_systems(root, name, systems, Path(tmp), entries)
+            fdm.set_aircraft_path(str(where))
             try:
                 ok = fdm.load_model(name)
             except Exception as exc:  # JSBSim raises BaseError (and others) on broken XML
@@ -377,17 +494,28 @@ class JSBSimAircraft:
         return not r["h_agl"].get_double_value() > 0.0 or r["wow"].get_double_value() > 0.5
 
     def status(self) -> str | None:
-        """'crashed' on ground contact, 'diverged' on NaN/inf, 'lost_control' when the attitude
-        or airspeed leaves any flyable range; None while flying."""
+        """'landed' or 'crashed' on ground contact (:meth:`contact`: landed when the sink rate is
+        at most LANDED_SINK_MPS, the bank within LANDED_ROLL_RAD and the pitch within
+        LANDED_PITCH_RAD), 'diverged' on NaN/inf, 'lost_control' when the attitude or airspeed
+        leaves any flyable range; None while flying."""
         r = self._read
         vals = [r[k].get_double_value() for k in ("lat", "lon", "h", "vt", "phi", "theta", "p")]
         if not all(math.isfinite(x) for x in vals):
             return "diverged"
         if r["wow"].get_double_value() > 0.5 or r["h_agl"].get_double_value() <= 0.0:
-            return "crashed"
+            sink, roll, pitch = self.contact()
+            gentle = sink <= LANDED_SINK_MPS and abs(roll) <= LANDED_ROLL_RAD
+            return "landed" if gentle and abs(pitch) <= LANDED_PITCH_RAD else "crashed"
         if FT * vals[3] < 3.0 or abs(vals[5]) > math.radians(85) or abs(vals[6]) > 20.0:
             return "lost_control"
         return None
+
+    def contact(self) -> tuple[float, float, float]:
+        """(sink rate m/s, positive down; roll rad; pitch rad) now: at ground contact, how the
+        aircraft met the ground."""
+        r = self._read
+        return (FT * r["vd"].get_double_value(), r["phi"].get_double_value(),
+                r["theta"].get_double_value())  # fmt: skip
 
     # -- initial conditions and trim --------------------------------------------------------
 

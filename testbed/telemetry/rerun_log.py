@@ -65,10 +65,15 @@ NaN (a gap in the plot). Series of ``rec.extra`` appear when the recorder has th
 from __future__ import annotations
 
 import math
+import os
+import socket
+import sys
 import uuid
-from collections.abc import Iterable, Mapping
+import warnings
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
 import numpy as np
 import rerun as rr
@@ -201,7 +206,8 @@ def open_stream(
     *,
     recording_id: str | None = None,
     port: int = DEFAULT_PORT,
-) -> rr.RecordingStream:
+    warn: Callable[[str], None] | None = None,
+) -> rr.RecordingStream | None:
     """A new (non-global) recording stream with the requested sinks, all active at once.
 
     ``spawn``: start a native viewer listening on ``port`` (``rerun`` from PATH) and stream to
@@ -211,25 +217,113 @@ def open_stream(
     footer, once the stream is closed). ``recording_id``: e.g. :func:`recording_id_for`; random
     when None. At least one sink is needed (else the data would pile up in memory). The
     environment variable ``RERUN=off`` turns the stream into a no-op (Rerun's switch).
+
+    A viewer is only a window on the run: one that cannot be had (:func:`spawn_problem`,
+    :func:`viewer_problem`) is left out with a message to ``warn``, and None is returned when
+    nothing else was asked for. Without ``warn`` it raises ConnectionError with the message.
     """
     stream = rr.RecordingStream(
         application_id, recording_id=recording_id or str(uuid.uuid4()), default_enabled=True
     )
     sinks: list[Any] = []
     urls: list[str] = []
+    missing: list[str] = []
     if spawn:
-        rr.spawn(port=port, connect=False, recording=stream)
-        urls.append(viewer_url(port))
+        problem = spawn_problem(stream, port)
+        if problem is None:
+            urls.append(viewer_url(port))
+        else:
+            missing.append(f"cannot spawn a Rerun viewer: {problem}")
     if connect is not None and connect not in urls:
-        urls.append(connect)
+        problem = viewer_problem(connect)
+        if problem is None:
+            urls.append(connect)
+        else:
+            missing.append(f"no Rerun viewer at {connect}: {problem}")
+    for message in missing:
+        if warn is None:
+            raise ConnectionError(message)
+        warn(f"{message}; the run goes on without it")
     sinks.extend(rr.GrpcSink(url) for url in urls)
     if rrd_path is not None:
         Path(rrd_path).parent.mkdir(parents=True, exist_ok=True)
         sinks.append(rr.FileSink(str(rrd_path)))
     if not sinks:
+        if missing:
+            return None
         raise ValueError("open_stream: give at least one sink (spawn, connect or rrd_path)")
     stream.set_sinks(*sinks)
     return stream
+
+
+def viewer_problem(url: str, timeout_s: float = 2.0) -> str | None:
+    """Why nothing takes connections at the host and port of the gRPC ``url`` (refused, no such
+    host, timed out), or None when something does (or the URL names no port: not probed)."""
+    try:
+        parts = urlsplit(url)
+        host, port = parts.hostname, parts.port
+    except ValueError as exc:
+        return f"not a URL with a valid port ({exc})"
+    if not host or port is None:
+        return None
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            return None
+    except OSError as exc:
+        return exc.strerror or str(exc) or type(exc).__name__
+
+
+def spawn_problem(stream: rr.RecordingStream, port: int = DEFAULT_PORT) -> str | None:
+    """Start a native viewer listening on ``port`` for ``stream`` (none when one already
+    listens there, as Rerun does), or say why there is none: no display (Linux without
+    ``DISPLAY`` or ``WAYLAND_DISPLAY``: the viewer would exit at once), no ``rerun`` on PATH,
+    or a viewer that does not listen once started."""
+    if viewer_problem(viewer_url(port), timeout_s=0.5) is None:
+        return None
+    display = ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")
+    if sys.platform.startswith("linux") and not any(os.environ.get(v) for v in display):
+        return "no display (DISPLAY and WAYLAND_DISPLAY are unset)"
+    try:
+        rr.spawn(port=port, connect=False, recording=stream)
+    except Exception as exc:  # e.g. no viewer executable on PATH
+        return (str(exc).strip().splitlines() or [type(exc).__name__])[0].rstrip(".")
+    problem = viewer_problem(viewer_url(port))
+    if problem is not None:
+        return f"the viewer started does not listen on port {port} ({problem})"
+    return None
+
+
+def verify_rrd(path: str | os.PathLike[str]) -> str | None:
+    """Why the ``.rrd`` at ``path`` is not a complete recording, or None when it is.
+
+    Opens it with :class:`rerun.chunk.RrdReader` and reads its footer and the recording's
+    manifest (about 20 ms for the default 600 s run's 7 MB; ``rerun rrd verify``, which decodes
+    every chunk, takes 0.8 s). A recording whose writer stopped early (disk full, file-size
+    limit) or was never closed has no footer.
+    """
+    from rerun.chunk import RrdReader
+
+    path = Path(path)
+    if not path.is_file():
+        return "missing"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            reader = RrdReader(path)
+            if not reader.recordings():
+                return "holds no recording"
+            reader.store()  # reads the manifest from the footer
+            return None
+        except Exception as exc:
+            text = " ".join(str(exc).split())
+        finally:
+            footerless = any("no footer" in str(w.message) for w in caught)
+    text = text.replace(f"Failed to read RRD file at {path}: ", "")
+    if "without footer" in text:
+        return "no RRD footer: cut short or never closed"
+    if footerless:
+        return f"no RRD footer: cut short or never closed ({text})"
+    return f"not a readable recording ({text})"
 
 
 def _fmt(value: Any) -> str:

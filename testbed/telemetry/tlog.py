@@ -148,10 +148,17 @@ class TlogWriter:
     ``path=None`` makes an encoder without a file (for live output only). Writes go through a
     ``buffer_bytes`` buffer; :meth:`close` (or the context manager) flushes and closes.
 
+    A file that cannot be written (disk full, file-size limit) never raises into the caller:
+    the first OSError is kept in ``error``, the file is closed and later records are only
+    encoded (the frames still go to a live output). The log is then incomplete; the run that
+    wrote it reports it (:meth:`testbed.telemetry.session.TelemetrySession.finish`).
+
     Attributes:
         system_id: MAVLink system id of the aircraft (1..255).
         records: records written (or encoded, without a file).
         path: the file (None without one).
+        error: why the file could not be written, e.g. ``[Errno 28] No space left on device``
+            (None while it is fine).
     """
 
     def __init__(
@@ -173,8 +180,26 @@ class TlogWriter:
         self._mav = mavlink2.MAVLink(None, srcSystem=self.system_id, srcComponent=component_id)
         self._geo = GeodeticE7(origin)  # the broadcast codec's geodetic map
         self._file = None
+        self.error: str | None = None
         if self.path is not None:
             self._file = open(self.path, "wb", buffering=buffer_bytes)
+
+    def _write(self, record: bytes) -> None:
+        """Write one record to the file (if any and not failed); see ``error``."""
+        if self._file is not None and self.error is None:
+            try:
+                self._file.write(record)
+            except OSError as exc:
+                self._fail(exc)
+
+    def _fail(self, exc: OSError) -> None:
+        """Keep the first write error and close the file (what is on disk stays)."""
+        if self.error is None:
+            self.error = str(exc) or type(exc).__name__
+        try:
+            self._file.close()  # flushes again, which fails too: the descriptor still closes
+        except OSError:
+            pass
 
     # --- records ---------------------------------------------------------------------------
 
@@ -185,9 +210,7 @@ class TlogWriter:
 
     def write_frame(self, t: float, frame: bytes) -> bytes:
         """Log one complete MAVLink frame as it is (e.g. an RC override as sent) at time t."""
-        record = self._stamp(t) + frame
-        if self._file is not None:
-            self._file.write(record)
+        self._write(self._stamp(t) + frame)
         self.records += 1
         return frame
 
@@ -195,8 +218,7 @@ class TlogWriter:
         stamp = self._stamp(t)
         frame = bytes(msg.pack(self._mav))
         self._mav.seq = (self._mav.seq + 1) % 256  # pack() does not advance it; send() would
-        if self._file is not None:
-            self._file.write(stamp + frame)
+        self._write(stamp + frame)
         self.records += 1
         return frame
 
@@ -266,14 +288,20 @@ class TlogWriter:
         return self._file is not None and self._file.closed
 
     def flush(self) -> None:
-        """Push the buffered records to the file."""
+        """Push the buffered records to the file (a failure goes to ``error``)."""
         if self._file is not None and not self._file.closed:
-            self._file.flush()
+            try:
+                self._file.flush()
+            except OSError as exc:
+                self._fail(exc)
 
     def close(self) -> None:
-        """Flush and close the file (idempotent)."""
+        """Flush and close the file (idempotent; a failure goes to ``error``)."""
         if self._file is not None and not self._file.closed:
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError as exc:
+                self._fail(exc)
 
     def __enter__(self) -> TlogWriter:
         return self
@@ -469,10 +497,19 @@ class TlogBlock:
 
 def tlog_names(info: RunInfo) -> list[str]:
     """File stems of the aircraft, in fleet order: the agent ids, then ``leader`` for a flying
-    leader (``leader.aircraft`` if an agent is called ``leader``)."""
+    leader (``leader.aircraft`` if an agent is called ``leader`` in any case; ids have no dots).
+
+    Raises ValueError when two stems differ only in case (one log would overwrite another on a
+    file system that ignores case; the scenario's checks already refuse such ids)."""
     names = list(info.agent_ids)
+    folded = {name.casefold() for name in names}
     if info.leader_kind == "aircraft":
-        names.append("leader" if "leader" not in names else "leader.aircraft")
+        names.append("leader" if "leader" not in folded else "leader.aircraft")
+    seen: dict[str, int] = {}
+    for k, name in enumerate(names):
+        first = seen.setdefault(name.casefold(), k)
+        if first != k:
+            raise ValueError(f"aircraft {names[first]!r} and {name!r} would share one tlog file")
     return names
 
 
@@ -508,3 +545,35 @@ def tlog_block(
         udp=udp,
         throttle_pwm_range_us=(info.rc_min_us, info.rc_max_us),
     )
+
+
+def verify_tlog(path: str | os.PathLike[str]) -> str | None:
+    """Why the ``.tlog`` at ``path`` is not a complete log, or None when it is.
+
+    Walks the records end to end (an 8-byte stamp, then a MAVLink 2 frame: start byte 0xFD,
+    header, payload of the length it declares, CRC, signature when flagged), with stamps that
+    never decrease, the last ending exactly at the end of the file. It does not check CRCs (a
+    write cut short leaves a short last record, not a bad checksum); about 50 ms per MB, a
+    fortieth of pymavlink's reader. An empty file is incomplete: a log starts with a heartbeat.
+    """
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        return f"cannot be read: {exc.strerror or exc}"
+    if not data:
+        return "empty (no record)"
+    size, pos, last, count = len(data), 0, 0, 0
+    unpack = _STAMP.unpack_from
+    while pos < size:
+        if pos + 8 + 12 > size:
+            return f"cut short: a partial record at byte {pos} after {count} records"
+        (stamp,) = unpack(data, pos)
+        if data[pos + 8] != 0xFD:
+            return f"not a MAVLink 2 frame at byte {pos + 8} (record {count + 1})"
+        end = pos + 20 + data[pos + 9] + (13 if data[pos + 10] & 1 else 0)
+        if end > size:
+            return f"cut short: record {count + 1} at byte {pos} ends past the end of the file"
+        if stamp < last:
+            return f"timestamps go back at record {count + 1} (byte {pos})"
+        last, pos, count = stamp, end, count + 1
+    return None
