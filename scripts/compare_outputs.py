@@ -150,8 +150,28 @@ def hash_run_dir(run_dir: Path) -> tuple[dict[str, str], dict[str, Any] | None]:
     return files, summary
 
 
+def _parent_present(scenario: Path, path: str) -> bool:
+    """True when the scenario file has the mapping that dotted ``path`` sets a key of (an
+    override is applied only there, so it never creates a section, e.g. a network, that the
+    scenario does not have)."""
+    import yaml
+
+    node = yaml.safe_load(scenario.read_text())
+    for part in path.split(".")[:-1]:
+        if not isinstance(node, dict) or part not in node:
+            return False
+        node = node[part]
+    return isinstance(node, dict)
+
+
 def run_case(
-    case: Case, out_dir: Path, testbed: str, duration: float, tree: Path, fallback: bool
+    case: Case,
+    out_dir: Path,
+    testbed: str,
+    duration: float,
+    tree: Path,
+    fallback: bool,
+    sets: tuple[str, ...] = (),
 ) -> dict:
     """Run one case into ``out_dir/<key>`` and return its manifest entry.
 
@@ -162,7 +182,8 @@ def run_case(
     run_dir = out_dir / case.key
     log = out_dir / "logs" / f"{case.group}__{case.scenario.stem}.log"
     base = [testbed, "run", str(case.scenario.resolve()), "--out", str(run_dir.resolve())]
-    flags = ["--no-rrd", "--quiet", "--force"]
+    present = [v for v in sets if _parent_present(case.scenario, v.partition("=")[0])]
+    flags = ["--no-rrd", "--quiet", "--force", *(x for v in present for x in ("--set", v))]
     start = time.perf_counter()
     used: float | None = duration
     first = None
@@ -225,7 +246,9 @@ def cmd_snapshot(args: argparse.Namespace) -> int:
     runs: dict[str, dict] = {}
 
     def one(case: Case) -> tuple[str, dict]:
-        return case.key, run_case(case, out_dir, testbed, args.duration, tree, args.fallback)
+        return case.key, run_case(
+            case, out_dir, testbed, args.duration, tree, args.fallback, tuple(args.sets)
+        )
 
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
         for key, entry in pool.map(one, cases):
@@ -359,6 +382,11 @@ def _parser() -> argparse.ArgumentParser:
     snap.add_argument("out_dir", type=Path, metavar="OUT_DIR", help="snapshot folder")
     snap.add_argument("--duration", type=float, default=60.0, help="sim seconds per run (60)")
     snap.add_argument("--jobs", type=int, default=2, help="runs at a time (2)")
+    snap.add_argument(
+        "--set", dest="sets", action="append", default=[], metavar="PATH=VALUE",
+        help="an override for every run whose scenario has the section it sets (e.g. to switch "
+        "a new default back to the old one)",
+    )  # fmt: skip
     snap.add_argument(
         "--testbed", default="testbed", help="the testbed executable (default: testbed on PATH)"
     )

@@ -25,6 +25,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -32,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from testbed.limits import MAX_BENCH_DURATION_S
+from testbed.limits import MAX_BENCH_DURATION_S, MAX_RECORD_BYTES, record_bytes, size_text
 
 SIZES = (1, 3, 10, 30, 100)
 MAX_SIZE = 250  # followers; MAVLink's system ids allow 254 (testbed.limits.MAX_MAVLINK_AGENTS)
@@ -53,6 +54,13 @@ def option_problem(
                 f"{MAX_BENCH_DURATION_S:g}]")  # fmt: skip
     if not 1 <= repeats <= MAX_REPEATS:
         return f"--repeats: 1..{MAX_REPEATS}"
+    if duration_s is not None:  # (c) records: its scenario must pass the recording limit
+        n = max(sizes)
+        need = record_bytes(round(duration_s * 10) + 1, n, 3, 2 * n, 16)  # 10 Hz, full environment
+        if need > MAX_RECORD_BYTES:
+            return (f"--duration {duration_s:g}: recording {n} followers for that long needs "
+                    f"about {size_text(need)}, more than the {size_text(MAX_RECORD_BYTES)} "
+                    "allowed")  # fmt: skip
     if json_path is not None:
         path = Path(json_path)
         if path.is_dir():
@@ -133,17 +141,20 @@ def loop_rate(n: int, duration_s: float, record: bool) -> float:
     from testbed.telemetry.session import TelemetryOptions, TelemetrySession
 
     built, tmp = _build(n, duration_s)
-    sim, rec = make_simulation(built, keep_series=record)
-    session = None
-    if record:
-        options = TelemetryOptions(rrd=tmp / "bench.rrd", tlog=False)
-        session = TelemetrySession(options, run_info(built), None)
-        session.attach(sim, rec, f"bench-{n}")
-    t0 = time.perf_counter()
-    result = sim.run()
-    if session is not None:
-        session.finish(None)
-    wall = time.perf_counter() - t0
+    try:  # the scenario and the recording live in a folder of its own, removed afterwards
+        sim, rec = make_simulation(built, keep_series=record)
+        session = None
+        if record:
+            options = TelemetryOptions(rrd=tmp / "bench.rrd", tlog=False)
+            session = TelemetrySession(options, run_info(built), None)
+            session.attach(sim, rec, f"bench-{n}")
+        t0 = time.perf_counter()
+        result = sim.run()
+        if session is not None:
+            session.finish(None)
+        wall = time.perf_counter() - t0
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     if result.status != "completed":
         raise RuntimeError(f"bench run n = {n} ended {result.status} at {result.sim_time_s} s")
     return (n + 1) * result.sim_time_s / wall

@@ -27,7 +27,8 @@ entry                 value
 ``command``           tuple (u (n,) m/s, Omega (n, m, m) rad/s): eqs. (13)-(14) for the plant
 ``law.setpoints``     tuple (p_d, p_d_dot, s_d) of ``law``: the part checked finite (zeta has
                       NaN rows by design where alpha_i = 0)
-``middle_loop``       :class:`~testbed.autopilot.middle_loop.MiddleLoopOutput` (Sec. VI)
+``middle_loop``       :class:`~testbed.autopilot.middle_loop.MiddleLoopOutput` (Sec. VI), or
+                      its subclass :class:`~testbed.autopilot.tecs.TECSMiddleLoopOutput`
 ``rc.frames``         list of n RC_CHANNELS_OVERRIDE frames (bytes), the followers'
 ``rc.frames.leader``  list of one frame (bytes or None), the flying leader's
 ``leader_guidance``   tuple (roll, pitch targets (rad), throttle 0..1) of the leader's guidance

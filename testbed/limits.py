@@ -21,9 +21,10 @@ MAX_SCENARIO_BYTES = 1 * MIB
 """A scenario file (and a sweep or baseline file) is at most 1 MiB: a 1000-agent scenario is
 about 120 kB."""
 
-MAX_YAML_NODES = 250_000
+MAX_YAML_NODES = 100_000
 """Scalars, sequences and mappings of one YAML document, every alias counted as a copy of what
-it names (a 254-agent scenario on a complete graph has about 110 000)."""
+it names (a 1000-agent scenario on a ring is about 20 000; each node costs some 10 us to parse,
+check, build and validate)."""
 
 MAX_YAML_DEPTH = 100
 """Nesting levels of one YAML document (a scenario needs about 8)."""
@@ -123,59 +124,81 @@ def read_regular_file(path: str | Path, max_bytes: int) -> bytes:
 def check_yaml_tree(
     root: yaml.Node, max_nodes: int = MAX_YAML_NODES, max_depth: int = MAX_YAML_DEPTH
 ) -> int:
-    """The number of nodes ``root`` stands for with every alias expanded, in time linear in the
-    composed tree (which shares one node among all its aliases).
+    """The number of nodes ``root`` stands for with every alias expanded, counted in document
+    order in time linear in the composed tree (which shares one node among all its aliases) and
+    never beyond ``max_nodes`` + 1 of them.
 
-    Raises :class:`YamlLimitError` (with the line and the key path of the offending node) when
-    the expansion exceeds ``max_nodes``, the nesting ``max_depth``, or an alias refers to a node
-    that contains it (a recursive structure).
+    Raises :class:`YamlLimitError` when the count exceeds ``max_nodes``, the nesting
+    ``max_depth``, or an alias refers to a node that contains it (a recursive structure), with
+    the line of the node where that was found and the key path of the first place it appears:
+    for an alias bomb, where its anchor is defined.
     """
     sizes: dict[int, int] = {}
     open_nodes: set[int] = set()
-    Loc = tuple[str | int, ...]
-    stack: list[tuple[yaml.Node, Loc, bool]] = [(root, (), False)]
+    count = 0
+    stack: list[tuple[yaml.Node, int, bool]] = [(root, 0, False)]
     while stack:
-        node, loc, done = stack.pop()
+        node, depth, done = stack.pop()
         key = id(node)
         if done:
             open_nodes.discard(key)
-            total = 1 + sum(sizes[id(child)] for child, _ in _children(node, loc))
-            if total > max_nodes:
-                raise YamlLimitError(
-                    f"YAML expands to more than {max_nodes} nodes (an alias counts as a copy of "
-                    "what it names each time it is used)", node, loc
-                )  # fmt: skip
-            sizes[key] = total
+            sizes[key] = 1 + sum(sizes[id(child)] for child in _children(node))
             continue
-        if key in sizes:
-            continue
-        if key in open_nodes:
-            raise YamlLimitError(
-                "an alias refers to a node that contains it (recursive)", node, loc
-            )
-        if len(loc) >= max_depth:
-            message = f"YAML nesting is deeper than {max_depth} levels"
-            raise YamlLimitError(message, node, loc[:4])  # the first levels name the field
-        open_nodes.add(key)
-        stack.append((node, loc, True))
-        # in document order: a limit is met where an anchor is defined rather than used
-        stack.extend((child, where, False) for child, where in reversed(_children(node, loc)))
-    return sizes[id(root)]
+        if key in sizes:  # an alias of a node counted before: counts again, whole
+            count += sizes[key]
+        else:
+            if key in open_nodes:
+                message = "an alias refers to a node that contains it (recursive)"
+                raise YamlLimitError(message, node, _path_to(root, node, key_of_alias=True))
+            if depth >= max_depth:
+                message = f"YAML nesting is deeper than {max_depth} levels"
+                raise YamlLimitError(message, node, _path_to(root, node)[:4])
+            count += 1
+            open_nodes.add(key)
+            stack.append((node, depth, True))
+            stack.extend((child, depth + 1, False) for child in reversed(_children(node)))
+        if count > max_nodes:
+            message = (f"YAML expands to more than {max_nodes} nodes (an alias counts as a copy "
+                       "of what it names each time it is used)")  # fmt: skip
+            raise YamlLimitError(message, node, _path_to(root, node))
+    return count
 
 
-def _children(
-    node: yaml.Node, loc: tuple[str | int, ...]
-) -> list[tuple[yaml.Node, tuple[str | int, ...]]]:
-    """The child nodes of ``node``, each with its key path (a mapping's keys sit at its own)."""
+def _children(node: yaml.Node) -> list[yaml.Node]:
     if isinstance(node, yaml.MappingNode):
-        out: list[tuple[yaml.Node, tuple[str | int, ...]]] = []
-        for k, v in node.value:
-            name = k.value if isinstance(k, yaml.ScalarNode) else "?"
-            out += [(k, loc), (v, (*loc, name))]
-        return out
+        return [part for pair in node.value for part in pair]
     if isinstance(node, yaml.SequenceNode):
-        return [(child, (*loc, i)) for i, child in enumerate(node.value)]
+        return node.value
     return []
+
+
+def _path_to(
+    root: yaml.Node, target: yaml.Node, key_of_alias: bool = False
+) -> tuple[str | int, ...]:
+    """The key path (``("duration_s", 5)``) of the first place, in document order, where
+    ``target`` appears under ``root``; with ``key_of_alias``, of the first place where it appears
+    inside itself (a recursive alias). Only called for an error: each node is visited once."""
+    seen: set[int] = set()
+    stack: list[tuple[yaml.Node, tuple[str | int, ...], bool]] = [(root, (), False)]
+    while stack:
+        node, loc, inside = stack.pop()
+        if node is target and (inside or not key_of_alias):
+            return loc
+        inside = inside or node is target
+        if id(node) in seen and not (node is target and key_of_alias):
+            continue
+        seen.add(id(node))
+        if isinstance(node, yaml.MappingNode):
+            children = []
+            for k, v in node.value:
+                name = k.value if isinstance(k, yaml.ScalarNode) else "?"
+                children += [(k, loc), (v, (*loc, name))]
+        elif isinstance(node, yaml.SequenceNode):
+            children = [(child, (*loc, i)) for i, child in enumerate(node.value)]
+        else:
+            children = []
+        stack.extend((child, where, inside) for child, where in reversed(children))
+    return ()
 
 
 class YamlLimitError(InputLimitError):

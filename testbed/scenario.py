@@ -13,7 +13,9 @@ north, east, down, metres); ``offset_m`` is d_i in the leader frame B_g (forward
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import hashlib
 import math
 import re
 from pathlib import Path
@@ -889,20 +891,46 @@ def parse_yaml(text: str) -> tuple[Any, yaml.Node | None]:
         loader.dispose()
 
 
+_PARSED: dict[tuple[str, bytes], tuple[Any, yaml.Node | None] | ScenarioError] = {}
+"""The last few files :func:`load_yaml` parsed, by path and content digest: a command that
+reads a file twice (``testbed validate`` asks first whether it is a sweep) parses it once."""
+
+
 def load_yaml(path: Path, max_bytes: int = MAX_SCENARIO_BYTES) -> tuple[Any, yaml.Node | None]:
     """Read a YAML file into plain data and its node tree (for line numbers).
 
     The file must be a regular file of at most ``max_bytes`` (1 MiB), checked before it is read:
-    a directory, FIFO or device (``/dev/zero``) is refused, never read.
+    a directory, FIFO or device (``/dev/zero``) is refused, never read. The same bytes are parsed
+    once per process: the data is a fresh copy each time, the node tree shared (read only).
     """
     source = str(path)
     try:
-        text = read_regular_file(path, max_bytes).decode("utf-8")
+        raw = read_regular_file(path, max_bytes)
     except FileNotFoundError:
         raise ScenarioError(source, None, "file not found") from None
     except InputLimitError as exc:
         raise ScenarioError(source, None, str(exc)) from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except OSError as exc:
+        raise ScenarioError(source, None, f"cannot read file: {exc}") from None
+    key = (source, hashlib.sha256(raw).digest())
+    if key not in _PARSED:
+        while len(_PARSED) >= 4:
+            del _PARSED[next(iter(_PARSED))]
+        try:
+            _PARSED[key] = _parse_file(raw, source)
+        except ScenarioError as exc:
+            _PARSED[key] = exc
+    parsed = _PARSED[key]
+    if isinstance(parsed, ScenarioError):
+        raise ScenarioError(parsed.source, parsed.field, parsed.message, parsed.line)
+    return copy.deepcopy(parsed[0]), parsed[1]
+
+
+def _parse_file(raw: bytes, source: str) -> tuple[Any, yaml.Node | None]:
+    """:func:`parse_yaml` of a file's bytes; every failure is one ScenarioError."""
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
         raise ScenarioError(source, None, f"cannot read file: {exc}") from None
     try:
         return parse_yaml(text)
@@ -1019,15 +1047,23 @@ def _problems(
 
     Of several errors for one value (one per member of a union such as beta's scalar / per-axis /
     per-edge forms), the deepest location is the branch the user meant: the errors at or below
-    the first remaining one's location are one problem, reported at the deepest of them.
+    the first remaining one's location are one problem, reported at the deepest of them. Linear
+    in the errors (a list of 200 000 wrong entries is 200 000 errors): each joins the earliest
+    problem whose location is a prefix of its own, found among its own location's prefixes.
     """
-    remaining = [(e, _clean_loc(e["loc"], data)) for e in errors]
+    groups: dict[tuple[Any, ...], list[tuple[Any, tuple[Any, ...]]]] = {}
+    rank: dict[tuple[Any, ...], int] = {}
+    for e in errors:
+        loc = _clean_loc(e["loc"], data)
+        keys = [loc[:k] for k in range(len(loc) + 1) if loc[:k] in groups]
+        if keys:
+            groups[min(keys, key=rank.__getitem__)].append((e, loc))
+        else:
+            rank[loc] = len(rank)
+            groups[loc] = [(e, loc)]
     out: list[ScenarioError] = []
     seen: set[tuple[str, str]] = set()
-    while remaining:
-        first = remaining[0][1]
-        same = [(e, loc) for e, loc in remaining if loc[: len(first)] == first]
-        remaining = [(e, loc) for e, loc in remaining if loc[: len(first)] != first]
+    for same in groups.values():
         err, loc = max(same, key=lambda item: len(item[1]))
         problem = ScenarioError(source, format_loc(loc), _message(err), line_of(node, loc))
         if (problem.field or "", problem.message) not in seen:

@@ -1,9 +1,11 @@
 """Fly one trimmed X8 under the FBWA inside its FDM with a TECS holding height and airspeed
 demands (docs/tecs.md), wings level, for the TECS tests and for measuring its responses:
 
-    python tests/tecs_flight.py height   # a 10 m height step at 5 s
-    python tests/tecs_flight.py speed    # a 3 m/s airspeed step at 5 s
-    python tests/tecs_flight.py motor    # the motor fails at 5 s
+    python tests/tecs_flight.py height   # a 10 m height step at 10 s
+    python tests/tecs_flight.py speed    # a 3 m/s airspeed step at 10 s
+    python tests/tecs_flight.py motor    # the motor fails at 10 s
+    python tests/tecs_flight.py sink     # sink rate at THR_MIN and 18 m/s (TECS_SINK_MIN)
+    python tests/tecs_flight.py polar    # the power-off glide at 12-18 m/s (PROP_FAIL_ARSPD)
 
 The loop: a 10 Hz block calls :class:`testbed.autopilot.tecs.TECS` on the true state (height
 up, climb rate, airspeed, acceleration along the flight path from the change of the inertial
@@ -130,29 +132,43 @@ def step_response(t: np.ndarray, y: np.ndarray, t0: float, y0: float, step: floa
 
 def main() -> None:
     ap = argparse.ArgumentParser(description="TECS responses of one X8 (docs/tecs.md).")
-    ap.add_argument("case", choices=["height", "speed", "motor"])
-    ap.add_argument("--duration", type=float, default=60.0)
+    ap.add_argument("case", choices=["height", "speed", "motor", "sink", "polar"])
+    ap.add_argument("--duration", type=float, default=55.0)
     args = ap.parse_args()
     if args.case == "height":
-        f = fly_tecs(lambda t: 100.0 + 10.0 * (t >= 5.0), lambda t: 18.0, args.duration)
-        r = step_response(f.t, f.height, 5.0, 100.0, 10.0)
-        other = np.abs(f.airspeed[f.t >= 5.0] - 18.0).max()
+        f = fly_tecs(lambda t: 100.0 + 10.0 * (t >= 10.0), lambda t: 18.0, args.duration)
+        r = step_response(f.t, f.height, 10.0, 100.0, 10.0)
+        other = np.abs(f.airspeed[f.t >= 10.0] - 18.0).max()
         print(f"{f.status}: height step 10 m: overshoot {100 * r.overshoot:.1f} %, settles "
               f"(5 %) in {r.settling_s:.1f} s; airspeed within {other:.2f} m/s of 18")  # fmt: skip
     elif args.case == "speed":
-        f = fly_tecs(lambda t: 100.0, lambda t: 18.0 + 3.0 * (t >= 5.0), args.duration)
-        r = step_response(f.t, f.airspeed, 5.0, 18.0, 3.0)
-        other = np.abs(f.height[f.t >= 5.0] - 100.0).max()
+        f = fly_tecs(lambda t: 100.0, lambda t: 18.0 + 3.0 * (t >= 10.0), args.duration)
+        r = step_response(f.t, f.airspeed, 10.0, 18.0, 3.0)
+        other = np.abs(f.height[f.t >= 10.0] - 100.0).max()
         print(f"{f.status}: airspeed step 3 m/s: overshoot {100 * r.overshoot:.1f} %, settles "
               f"(5 %) in {r.settling_s:.1f} s; height within {other:.2f} m of 100")  # fmt: skip
+    elif args.case in ("sink", "polar"):
+        # pitch holds the airspeed (TECS_SPDWEIGHT 2), no throttle: THR_MAX 0 (sink) or the
+        # motor failed from the start and the TECS told so (polar)
+        for v in (18.0,) if args.case == "sink" else (12.0, 13.0, 14.0, 15.0, 16.0, 18.0):
+            p = TECSParams(TECS_SPDWEIGHT=2.0, PROP_FAIL_DETECT=0, PROP_FAIL_ARSPD=v)
+            f = fly_tecs(lambda t: 600.0, lambda t, v=v: v, 40.0, speed_mps=v, height_m=600.0,
+                         params=p, fbwa=FBWAParams(THR_MAX=0.0),
+                         motor_fails_at_s=None if args.case == "sink" else 0.0)  # fmt: skip
+            m = f.t > 20.0
+            sink = -np.polyfit(f.t[m], f.height[m], 1)[0]
+            print(f"{f.status}: demand {v:g} m/s: airspeed {f.airspeed[m].mean():.2f} m/s, sink "
+                  f"{sink:.2f} m/s, alpha {np.degrees(f.alpha[m].mean()):.1f} deg")  # fmt: skip
     else:
         f = fly_tecs(lambda t: 300.0, lambda t: 18.0, args.duration, height_m=300.0,
-                     motor_fails_at_s=5.0)  # fmt: skip
-        after = f.t >= 5.0
-        print(f"{f.status}: motor failed at 5 s: min airspeed {f.airspeed[after].min():.2f} m/s, "
+                     motor_fails_at_s=10.0)  # fmt: skip
+        after = f.t >= 10.0
+        glide = f.t >= 20.0
+        sink = -np.polyfit(f.t[glide], f.height[glide], 1)[0]
+        print(f"{f.status}: motor failed at 10 s: min airspeed {f.airspeed[after].min():.2f} m/s, "
               f"max alpha {np.degrees(f.alpha[after].max()):.1f} deg, gliding from "
-              f"{f.t[np.argmax(f.gliding)]:.1f} s, height lost {f.height[0] - f.height[-1]:.1f} "
-              f"m, final throttle {f.throttle[-1]:.2f}")  # fmt: skip
+              f"{f.t[np.argmax(f.gliding)]:.1f} s, sink {sink:.2f} m/s from 20 s, final "
+              f"throttle {f.throttle[-1]:.2f}")  # fmt: skip
 
 
 if __name__ == "__main__":

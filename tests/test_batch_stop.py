@@ -231,11 +231,7 @@ def test_a_table_that_cannot_be_recovered_is_refused_with_one_line(small, tmp_pa
 
 def test_oversized_batches_are_refused_before_expanding(tmp_path, capsys):
     out = tmp_path / "never"
-    grid = tmp_path / "grid.yaml"
-    values = "[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]"
-    grid.write_text("grid:\n" + "".join(f"  {p}: {values}\n" for p in (
-        "formation.gamma", "formation.eta", "formation.nu1", "formation.nu2",
-        "agents.uav1.alpha", "formation.beta")))  # fmt: skip
+    grid = Path(__file__).parent / "bad_sweeps" / "too_many_runs.yaml"  # 10^6 points
     start = time.monotonic()
     assert main(["batch", SCENARIO, "--sweep", str(grid), "--out", str(out)]) == 2
     line = _one_error(capsys)

@@ -175,7 +175,8 @@ def test_the_expanded_size_counts_each_alias_use_and_the_bound_is_exact():
     assert check_yaml_tree(node, max_nodes=13) == 13
     with pytest.raises(YamlLimitError, match="more than 12 nodes") as err:
         check_yaml_tree(node, max_nodes=12)
-    assert err.value.line == 1 and err.value.loc == ()
+    # met at the last use of the alias, reported where its anchor is defined
+    assert err.value.line == 1 and err.value.loc == ("a",)
 
 
 def test_a_recursive_alias_and_deep_nesting_are_refused():
@@ -529,3 +530,12 @@ def test_bench_json_to_a_folder_is_one_line_before_measuring(target, tmp_path, n
     line = refused(capsys, "bench", "--sizes", "1", "--json", str(path))
     assert line.startswith(f"error: --json {path}: ")
     assert not no_bench
+
+
+def test_bench_refuses_a_recording_its_scenario_would_refuse(no_bench, capsys):
+    """Measurement (c) records: 250 followers for an hour need about 5 GB, beyond the limit
+    the bench's own scenario is validated against; refused before (a) and (b) are measured."""
+    line = refused(capsys, "bench", "--sizes", "250", "--duration", "3600")
+    assert line.startswith("error: --duration 3600: recording 250 followers for that long needs")
+    assert not no_bench
+    assert cli(capsys, "bench", "--sizes", "250", "--duration", "2000")[0] == 0

@@ -4,10 +4,11 @@ Each model has one parameter type whose defaults live in one place, the runtime 
 (:class:`testbed.geodesy.Origin`, :class:`~testbed.environment.sensors.GpsParams`,
 :class:`~testbed.environment.network.LinkParams`,
 :class:`~testbed.environment.sensors.AirspeedParams`, :class:`~testbed.environment.wind.Shear`,
-:class:`~testbed.autopilot.fbwa.FBWAParams`, :class:`~testbed.autopilot.tecs.TECSParams`); the scenario's spec models
-(:mod:`testbed.scenario`) take their defaults from those types' fields. The functions here are the
-only place where a spec field's name or unit differs from the runtime field's (``latency_ms`` ->
-``latency_s``, ``sigma_pa`` -> ``diff_pressure_sigma_pa``, ...): each docstring has the table.
+:class:`~testbed.autopilot.fbwa.FBWAParams`, :class:`~testbed.autopilot.tecs.TECSParams`); the
+scenario's spec models (:mod:`testbed.scenario`) take their defaults from those types' fields.
+The functions here are the only place where a spec field's name or unit differs from the runtime
+field's (``latency_ms`` -> ``latency_s``, ``sigma_pa`` -> ``diff_pressure_sigma_pa``, ...): each
+docstring has the table.
 They add no values of their own, except where a table says how a field left out is derived.
 The scenario fields are documented in docs/scenarios.md.
 """

@@ -83,7 +83,7 @@ class TECSParams:
     TECS_VERT_ACC: float = 7.0  # m/s^2
     TECS_SPD_OMEGA: float = 2.0  # rad/s
     TECS_RLL2THR: float = 10.0  # m^2/s^3 per unit of 1/cos^2(phi) - 1
-    TECS_SPDWEIGHT: float = 1.0
+    TECS_SPDWEIGHT: float = 0.0  # ArduPlane 1.0; 0: pitch holds the law's height (docs/tecs.md 2)
     TECS_PTCH_DAMP: float = 0.3
     TECS_PITCH_MAX: float = 15.0  # deg, 0 = PTCH_LIM_MAX_DEG
     TECS_PITCH_MIN: float = 0.0  # deg, 0 = PTCH_LIM_MIN_DEG
@@ -94,7 +94,7 @@ class TECSParams:
     THR_SLEWRATE: float = 100.0  # %/s, 0 = no limit
     STALL_PREVENTION: int = 1  # 0 or 1
     PROP_FAIL_DETECT: int = 1  # 0 or 1 (the testbed's detector, 3.7)
-    PROP_FAIL_TIME_S: float = 1.0  # s
+    PROP_FAIL_TIME_S: float = 0.5  # s
     PROP_FAIL_ARSPD: float = 14.0  # m/s, flown once the propulsion has failed
 
     @classmethod
@@ -164,7 +164,6 @@ class TECS:
         self.pitch_dem_unc = z.copy()
         self.throttle_dem = z.copy()
         self._thr_clip = np.zeros(n, dtype=np.int8)  # -1 at THR_MIN, +1 at THR_MAX, 0 inside
-        self._seb_clip = np.zeros(n, dtype=np.int8)
 
     # -- limits -----------------------------------------------------------------------------
 
@@ -221,7 +220,8 @@ class TECS:
             tas_min = tas_min * np.sqrt(np.maximum(load_factor, 1.0))
         tas_min = np.minimum(tas_min, tas_max)
         h = np.asarray(height, dtype=float)
-        if not self.started:
+        engaging = not self.started
+        if engaging:
             self._start(h, airspeed, airspeed_dem, theta, tas_min, tas_max)
         # 2. airspeed estimate: complementary filter of the sensor and the acceleration
         w = p.TECS_SPD_OMEGA
@@ -272,25 +272,27 @@ class TECS:
             self.hgt_dem = self._hgt_lpf.copy()
         # 6. underspeed
         low = V < 0.9 * tas_min
-        cleared = self.underspeed & (V >= 1.15 * tas_min) & (
-            self.t - self._underspeed_since > _UNDERSPEED_HOLD_S
+        cleared = (
+            self.underspeed
+            & (V >= 1.15 * tas_min)
+            & (self.t - self._underspeed_since > _UNDERSPEED_HOLD_S)
         )
         under = self.underspeed & ~cleared
         under = (low & (self.throttle_dem >= 0.95 * thr_max)) | ((h < self.hgt_dem) & under)
         self._underspeed_since = np.where(under & low, self.t, self._underspeed_since)
         self.underspeed = under
         # 7. propulsion failure: still losing total energy (its rate low-passed over 0.5 s) while
-        # the last throttle demand was at 95 % of THR_MAX or more, for PROP_FAIL_TIME_S
+        # the last throttle demand was at 90 % of THR_MAX or more, for PROP_FAIL_TIME_S
         ste_dot = np.asarray(climb_rate, dtype=float) * g + V * accel
         self._stedot_lpf = self._stedot_lpf + 2.0 * dt * (ste_dot - self._stedot_lpf)
         if p.PROP_FAIL_DETECT:
-            short = (self.throttle_dem >= 0.95 * thr_max) & (self._stedot_lpf < 0.0) & ~gliding
+            short = (self.throttle_dem >= 0.9 * thr_max) & (self._stedot_lpf < 0.0) & ~gliding
             self._fail_time = np.where(short, self._fail_time + dt, 0.0)
             self.propulsion_failed = self.propulsion_failed | (
                 self._fail_time >= p.PROP_FAIL_TIME_S - 1e-9
             )
             gliding = self.propulsion_failed | (f.THR_MAX == 0)
-        # 8. specific energies (7 comes after the throttle, which it watches)
+        # 8. specific energies
         spe_dem, ske_dem = self.hgt_dem * g, 0.5 * self.tas_dem_adj**2
         ske_dot_dem = V * (tas_rate_dem - self._tas_rate_dem_lpf)
         spe, ske = h * g, 0.5 * V * V
@@ -303,14 +305,12 @@ class TECS:
         w_k = np.minimum(w_k, 1.0)
         seb_err = (spe_dem - spe) * w_p - (ske_dem - ske) * w_k
         seb_dot_dem = self.hgt_rate_dem * g * w_p + seb_err / T
-        lo, hi = -p.TECS_SINK_MAX * g, p.TECS_CLMB_MAX * g
-        self._seb_clip = np.where(seb_dot_dem < lo, -1, np.where(seb_dot_dem > hi, 1, 0)).astype(
-            np.int8
-        )
-        seb_dot_dem = clamp(seb_dot_dem, lo, hi)
+        seb_dot_dem = clamp(seb_dot_dem, -p.TECS_SINK_MAX * g, p.TECS_CLMB_MAX * g)
         seb_dot_err = seb_dot_dem - (spe_dot * w_p - ske_dot * w_k)
         total = seb_dot_dem + seb_dot_err * p.TECS_PTCH_DAMP
         gain_inv = V * g
+        if engaging:  # bumpless: the first pitch demand is the pitch the aircraft has (3.12)
+            self._integ_seb = np.asarray(theta, dtype=float) * gain_inv - total
         margin = math.radians(5.0)
         i_min = gain_inv * (pitch_min - margin) - total
         i_max = gain_inv * (pitch_max + margin) - total
@@ -347,29 +347,38 @@ class TECS:
         k_ste2thr = 1.0 / (T * (ste_dot_max - ste_dot_min) / thr_range)
         # the turn term uses the bank of the body y axis: cos^2 = 1 - (sin(phi) cos(theta))^2
         cos2 = clamp(1.0 - (np.sin(phi) * np.cos(theta)) ** 2, 0.1, 1.0)
-        ff = p.TRIM_THROTTLE / 100.0 + (ste_dot_dem + p.TECS_RLL2THR * (1.0 / cos2 - 1.0)) / (
-            ste_dot_max - ste_dot_min
-        ) * thr_range
+        ff = (
+            p.TRIM_THROTTLE / 100.0
+            + (ste_dot_dem + p.TECS_RLL2THR * (1.0 / cos2 - 1.0))
+            / (ste_dot_max - ste_dot_min)
+            * thr_range
+        )
         thr = (ste_err + ste_dot_err * p.TECS_THR_DAMP) * k_ste2thr + ff
         thr_min0 = min(max(thr_min, 0.0), thr_max)
         amp = 0.5 * (thr_max - thr_min0)
         i_max_t = clamp(thr_max - thr + 0.1, -amp, amp)
         i_min_t = clamp(thr_min - thr - 0.1, -amp, amp)
-        self._integ_thr = clamp(self._integ_thr + ste_err * p.TECS_INTEG_GAIN * dt * k_ste2thr,
-                                i_min_t, i_max_t)  # fmt: skip
+        integ = clamp(self._integ_thr + ste_err * p.TECS_INTEG_GAIN * dt * k_ste2thr,
+                      i_min_t, i_max_t)  # fmt: skip
         if p.THR_SLEWRATE != 0:
             incr = dt * (thr_max - thr_min0) * p.THR_SLEWRATE / 100.0
             thr = clamp(thr, self._last_thr - incr, self._last_thr + incr)
-        self._last_thr = thr
-        thr = thr + self._integ_thr
-        thr = np.where(self.underspeed, 1.0, np.where(gliding, 0.0, thr))
+        # underspeed: full throttle; gliding: none; the integrator and slew state wait meanwhile
+        forced = self.underspeed | gliding
+        self._integ_thr = np.where(forced, self._integ_thr, integ)
+        self._last_thr = np.where(forced, self._last_thr, thr)
+        thr = np.where(self.underspeed, 1.0, np.where(gliding, 0.0, thr + integ))
         self._thr_clip = np.where(thr > thr_max, 1, np.where(thr < thr_min, -1, 0)).astype(np.int8)
         thr = clamp(thr, thr_min, thr_max)
         self.throttle_dem = thr
         # 11. bad descent
-        self.bad_descent = ~self.underspeed & ~gliding & (
-            ((ste_err > 200.0) & (spe_dot + ske_dot < 0.0) & (thr >= 0.9 * thr_max))
-            | (self.bad_descent & (ste_err > 0.0))
+        self.bad_descent = (
+            ~self.underspeed
+            & ~gliding
+            & (
+                ((ste_err > 200.0) & (spe_dot + ske_dot < 0.0) & (thr >= 0.9 * thr_max))
+                | (self.bad_descent & (ste_err > 0.0))
+            )
         )
         return TECSOutput(pitch, thr, self.tas_dem_adj.copy(), self.hgt_dem.copy(),
                           self.hgt_rate_dem.copy(), self.underspeed.copy(),
@@ -378,8 +387,8 @@ class TECS:
 
     def _start(self, h: Array, airspeed: Array, airspeed_dem: Array, theta: Array,
                tas_min: Array, tas_max: float) -> None:  # fmt: skip
-        """Engage: the filters at the current height and airspeed, the throttle at
-        TRIM_THROTTLE, and the pitch integrator holding the current pitch (docs/tecs.md 3.12)."""
+        """Engage: the filters at the current height and airspeed and the throttle at
+        TRIM_THROTTLE (the pitch integrator is set in the first update, docs/tecs.md 3.12)."""
         self.started = True
         self.tas = np.maximum(np.asarray(airspeed, dtype=float), 3.0)
         self.tas_dem_adj = clamp(np.asarray(airspeed_dem, dtype=float), tas_min, tas_max)
@@ -388,7 +397,6 @@ class TECS:
         self._hgt_lpf = h.copy()
         self.hgt_dem = h.copy()
         self._last_pitch = np.asarray(theta, dtype=float).copy()
-        self._integ_seb = self._last_pitch * self.tas * g
         self._last_thr = np.full(self.n, self.p.TRIM_THROTTLE / 100.0)
         self.throttle_dem = self._last_thr.copy()
 

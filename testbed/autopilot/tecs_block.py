@@ -57,4 +57,5 @@ class TECSMiddleLoopBlock:
         extra["height_demand_m"] = out.height_demand.copy()
         extra["tecs_underspeed"] = out.underspeed.astype(float)
         extra["tecs_gliding"] = out.gliding.astype(float)
+        extra["alpha_rad"] = st.alpha_rad[:n].copy()  # to see how near the stall a glide flies
         return None

@@ -20,8 +20,11 @@ handlers set (:func:`stop_on_signals`). Once it is set no more jobs are handed o
 ones get :attr:`LocalExecutor.grace_s` to finish (and are reported), a second signal ends the
 grace at once; then the local workers still running are sent SIGTERM, which a worker turns into
 an exception inside the run, so :func:`testbed.run_dir.run_to_dir` removes its staging
-directory, and the worker exits with :data:`STOPPED_EXIT` (SIGKILL after a further
-:data:`KILL_AFTER_S`). Their jobs are not reported: they are left for a resume. Local workers
+directory (what a stop still cuts short, the batch removes: ``runner.clean_staging``), and the
+worker exits with :data:`STOPPED_EXIT` (SIGKILL after a further :data:`KILL_AFTER_S`). Their
+jobs are not reported: they are left for a resume. Dask: the jobs still running are cancelled
+and a LocalCluster the executor made is closed (a remote cluster's workers may finish what they
+were running; a resume records those run directories). Local workers
 ignore SIGINT (a Ctrl-C reaches the whole process group; the parent decides) and stop the same
 way when the parent process dies (``PR_SET_PDEATHSIG`` on Linux, else a watchdog on
 ``os.getppid()``), so no worker outlives its batch.
@@ -282,6 +285,8 @@ class LocalExecutor:
                         result, error = conn.recv()
                     except (EOFError, OSError):
                         continue
+                    if error is not None:  # cut short by the stop itself: left for a resume
+                        continue
                     del busy[slot]
                     on_done(job, result, error)
         finally:
@@ -323,6 +328,7 @@ class DaskExecutor:
         from dask.distributed import Client, LocalCluster
 
         self.grace_s = float(grace_s)
+        self._closed = False
         self._cluster = None
         if address is None:
             self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
@@ -339,44 +345,64 @@ class DaskExecutor:
         on_done: OnDone,
         stop: Stop | None = None,
     ) -> None:
-        """Submit every job; report each as it completes. On ``stop``: wait up to ``grace_s``
-        for the running ones, cancel the rest (tasks already executing on a remote worker may
-        still finish and write their run directories; a resume adopts those)."""
+        """Keep one job per worker thread of the cluster submitted (a stop has no queue to drain),
+        report each as it completes. On ``stop``: submit no more, wait up to ``grace_s`` for
+        the running ones, cancel the rest and close a LocalCluster this executor made (its
+        worker processes end; tasks already executing on a remote cluster's workers may still
+        finish and write their run directories, which a resume records)."""
         from dask.distributed import wait as wait_futures
 
-        futures = {}
-        for k, job in enumerate(jobs):
-            key = f"testbed-run-{getattr(job, 'key', k)}"
-            futures[self.client.submit(fn, job, key=key, pure=False)] = job
-        pending = set(futures)
+        todo = list(reversed(jobs))
+        futures: dict[Any, Any] = {}
         deadline: float | None = None
+
+        def stopping() -> bool:
+            return stop is not None and stop.requested
+
         try:
-            while pending:
-                if stop is not None and stop.requested:
+            while todo or futures:
+                while todo and len(futures) < self._slots() and not stopping():
+                    job = todo.pop()
+                    key = f"testbed-run-{getattr(job, 'key', len(todo))}"
+                    futures[self.client.submit(fn, job, key=key, pure=False)] = job
+                if stopping():
+                    assert stop is not None
                     if deadline is None:
                         deadline = time.monotonic() + self.grace_s
-                    if stop.urgent or time.monotonic() >= deadline:
+                    if not futures or stop.urgent or time.monotonic() >= deadline:
                         break
                 try:
-                    done, pending = wait_futures(pending, timeout=_POLL_S,
-                                                 return_when="FIRST_COMPLETED")  # fmt: skip
+                    done, _ = wait_futures(list(futures), timeout=_POLL_S,
+                                           return_when="FIRST_COMPLETED")  # fmt: skip
                 except TimeoutError:
                     continue
                 for future in done:
-                    job = futures[future]
+                    job = futures.pop(future)
                     try:
                         result, error = future.result(), None
                     except BaseException as exc:  # KilledWorker, or what the job raised
-                        if stop is not None and stop.requested:
+                        if stopping():
                             continue  # stopped with the batch: left for a resume
                         result, error = None, _error_text(exc)
                     on_done(job, result, error)
                     future.release()
         finally:
-            if pending:
-                self.client.cancel(list(pending))
+            if futures:
+                self.client.cancel(list(futures))
+                if self._cluster is not None:  # its workers still run what was cancelled
+                    self.close()
+
+    def _slots(self) -> int:
+        """Tasks the cluster runs at once now: its workers' threads (at least one)."""
+        workers = self.client.scheduler_info().get("workers", {})
+        threads = sum(int(w.get("nthreads", 1) or 1) for w in workers.values())
+        return max(1, threads or self.workers)
 
     def close(self) -> None:
+        """Close the client, and the LocalCluster if this executor made one (again: no-op)."""
+        if self._closed:
+            return
+        self._closed = True
         self.client.close()
         if self._cluster is not None:
             self._cluster.close()

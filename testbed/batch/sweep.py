@@ -61,7 +61,7 @@ import numpy as np
 import yaml
 
 from testbed.build import build
-from testbed.errors import ScenarioError
+from testbed.errors import ScenarioError, show
 from testbed.scenario import (
     Scenario,
     apply_override,
@@ -470,8 +470,8 @@ def _count(n: int) -> str:
 
 
 def _show(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
+    """A value in an error message: bounded in time and length (:func:`testbed.errors.show`)."""
+    return show(value, 60)
 
 
 def format_value(value: Any) -> str:
