@@ -21,12 +21,14 @@ from testbed.build import load_and_build
 from testbed.cli import MAX_ERRORS, main
 from testbed.data_files import checkout_root, installed_folder
 from testbed.metrics import STEADY_MIN_SAMPLES, agent_metrics, steady_window
-from testbed.scenario import Scenario, load_scenario, shipped_names
+from testbed.scenario import Scenario, load_scenario, shipped_names, shipped_scenarios
 
-INSTALLED = installed_folder("scenarios")
-M2 = INSTALLED / "unicycle_m2.yaml"
-M3 = INSTALLED / "unicycle_m3.yaml"
-SWEEPS = INSTALLED / "sweeps"
+# The folder a shipped name resolves in from here (the checkout's scenarios/ when pytest runs in
+# the clone, even after a non-editable ``pip install``, as in CI), not site-packages' copy.
+SHIPPED = shipped_scenarios()
+M2 = SHIPPED / "unicycle_m2.yaml"
+M3 = SHIPPED / "unicycle_m3.yaml"
+SWEEPS = SHIPPED / "sweeps"
 
 
 def cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
@@ -78,7 +80,7 @@ def test_outside_a_checkout_a_name_is_the_installed_copy(tmp_path, monkeypatch, 
     assert checkout_root() is None
     code, out, _ = cli(capsys, "validate", "unicycle_m3")
     assert code == 0
-    assert out.startswith(f"ok: {M3}: ")
+    assert out.startswith(f"ok: {installed_folder('scenarios') / 'unicycle_m3.yaml'}: ")
 
 
 def test_run_says_which_file_a_name_is(checkout, monkeypatch, capsys):
@@ -196,7 +198,7 @@ def test_list_shows_scenarios_sweeps_and_aircraft(capsys):
     code, out, _ = cli(capsys, "list")
     assert code == 0
     rows = {line.split()[0]: line for line in out.splitlines() if line.startswith("  ")}
-    for path in sorted(INSTALLED.glob("*.yaml")):
+    for path in sorted(SHIPPED.glob("*.yaml")):
         description = yaml.safe_load(path.read_text())["description"]
         assert description in rows[path.stem]
     for path in sorted(SWEEPS.glob("*.yaml")):
