@@ -37,6 +37,8 @@ entry                 value
 ``rc.pwm``            (N, 3) us: roll, pitch, throttle PWM for the FBWA inside the FDMs
 ``record.leader_euler``  (3,) rad: the flying leader's roll, pitch, yaw
 ``record.edge_age``   (E,) s: age of the newest data per directed graph edge
+``record.lost_at_s``  (n,) s: when each follower was lost (``agent_lost`` fault), inf while it
+                      flies; the recorder leaves a lost agent out of the formation's sums
 ``columns.<block>``   dict name -> (n,) float: per-follower series a block adds to the time
                       series (``timeseries.parquet``); the recorder takes every one
 ====================  ========================================================================
@@ -63,6 +65,7 @@ FBWA_TARGETS = "fbwa.targets"
 RC_PWM = "rc.pwm"
 RECORD_LEADER_EULER = "record.leader_euler"
 RECORD_EDGE_AGE = "record.edge_age"
+RECORD_LOST_AT = "record.lost_at_s"
 
 COLUMNS_PREFIX = "columns."
 

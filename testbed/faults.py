@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from testbed.metrics import agent_metrics
+from testbed import bus as keys
 from testbed.sim import Bus, Report, nan_like
 
 Array = NDArray[np.float64]
@@ -185,13 +185,11 @@ class FaultBlock:
         network=None,
         fleet=None,
         scenario: Any = None,
-        speed_limits: tuple[Array, Array] | None = None,
     ) -> None:
         """``receiver`` (GpsReceiver), ``network`` (Network) and ``fleet`` (AircraftFleet) are
         the handles the faults act on; each is needed only by the kinds that use it.
-        ``scenario`` and ``speed_limits`` ((n,) low and high, m/s) are for :meth:`report`."""
+        ``scenario`` is for :meth:`report`."""
         self.scenario = scenario
-        self.speed_limits = speed_limits
         self.period_ticks = period_ticks
         self.physics_hz = physics_hz
         self.ids = list(ids)
@@ -211,8 +209,17 @@ class FaultBlock:
         self._failures: dict[tuple[int, str], bool] = {}
         self.events: list[dict[str, Any]] = []  # (fault, what, t) as they happened
         self.lost_at_s: dict[int, float] = {}  # agent index -> time lost
+        # with agent_lost faults, when each agent was lost (inf: flying), for the recorder
+        self._lost_at = (
+            np.full(len(self.ids), np.inf)
+            if any(w.spec.kind == "agent_lost" for w in self.windows)
+            else None
+        )
+        self.outputs = () if self._lost_at is None else (keys.RECORD_LOST_AT,)
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
+        if self._lost_at is not None and keys.RECORD_LOST_AT not in bus:
+            bus[keys.RECORD_LOST_AT] = self._lost_at.copy()
         active = frozenset(w.index for w in self.windows if w.active(tick))
         if active == self._active:
             return None
@@ -246,6 +253,9 @@ class FaultBlock:
                     elif w.spec.kind == "agent_lost" and k not in self.lost_at_s:
                         self.lost_at_s[k] = t
                         self.fleet.freeze(k)
+                        if self._lost_at is not None:
+                            self._lost_at[k] = t
+                            bus[keys.RECORD_LOST_AT] = self._lost_at.copy()
             for (k, failure), value in wanted.items():
                 if self._failures.get((k, failure)) != value:
                     self.fleet.aircraft[k].set_failure(failure, value)
@@ -254,20 +264,10 @@ class FaultBlock:
 
     def report(self, record) -> Report:
         """``faults``: each fault's window, peak error and recovery (:func:`fault_report`); a
-        lost agent's metrics are those of its flight up to the loss, with ``lost_at_s``."""
-        sc = self.scenario
-        agents: dict[int, dict[str, Any]] = {}
-        t = record.t[: record.count]
-        lows, highs = self.speed_limits
-        for i, lost_s in sorted(self.lost_at_s.items()):
-            k = max(1, int(np.searchsorted(t, lost_s + 1e-9)))
-            row = agent_metrics(
-                t[:k], record.zeta_norm[:k, i], record.s[:k, i], float(lows[i]),
-                float(highs[i]), sc.metrics.convergence_threshold_m, sc.metrics.steady_after_s,
-            )  # fmt: skip
-            row["lost_at_s"] = lost_s
-            agents[i] = row
-        return Report("faults", fault_report(sc, record, self), agents)
+        lost agent's row gains ``lost_at_s`` (its metrics stop there: the recorder's
+        ``lost_at_s``, :func:`testbed.runner.summarise`)."""
+        agents = {i: {"lost_at_s": lost_s} for i, lost_s in sorted(self.lost_at_s.items())}
+        return Report("faults", fault_report(self.scenario, record, self), agents)
 
 
 class NanInjector:

@@ -42,7 +42,8 @@ class Recorder:
         self.keep_series = keep_series
         self.columns = tuple(columns)
         self.optional_inputs = (
-            keys.LAW, keys.RECORD_LEADER_EULER, keys.RECORD_EDGE_AGE, *self.columns
+            keys.LAW, keys.RECORD_LEADER_EULER, keys.RECORD_EDGE_AGE, keys.RECORD_LOST_AT,
+            *self.columns,
         )  # fmt: skip
         n, m = d.shape
         k = n_samples
@@ -52,6 +53,10 @@ class Recorder:
         self.zeta_norm = np.zeros((k, n))
         self.zeta_sum = np.zeros((k, m))
         self.zeta_sq_sum = np.zeros(k)
+        # agent_lost faults: when each follower was lost (inf: never), and how many followers
+        # the two sums above count at each sample (None while every one is counted)
+        self.lost_at_s = np.full(n, np.inf)
+        self.counted: NDArray[np.int_] | None = None
         self.s = np.zeros((k, n))
         self.s_d = np.zeros((k, n))
         # Per-agent quantities other blocks put in their ``columns.<block>`` entries (name ->
@@ -84,8 +89,20 @@ class Recorder:
         zeta = states.q - q_des
         self.t[k] = t
         self.zeta_norm[k] = row_norms(zeta)
-        self.zeta_sum[k] = zeta.sum(axis=0)
-        self.zeta_sq_sum[k] = float(np.einsum("na,na->", zeta, zeta))
+        lost_at = bus.get(keys.RECORD_LOST_AT)
+        if lost_at is not None and np.any(t > lost_at):  # a lost agent leaves the sums
+            if self.counted is None:
+                self.counted = np.full(len(self.t), len(self.d), dtype=np.int_)
+            self.lost_at_s = np.array(lost_at, dtype=float)
+            kept = zeta[t <= lost_at]
+            self.counted[k] = len(kept)
+            self.zeta_sum[k] = kept.sum(axis=0)
+            self.zeta_sq_sum[k] = float(np.einsum("na,na->", kept, kept))
+        else:
+            if lost_at is not None:
+                self.lost_at_s = np.array(lost_at, dtype=float)
+            self.zeta_sum[k] = zeta.sum(axis=0)
+            self.zeta_sq_sum[k] = float(np.einsum("na,na->", zeta, zeta))
         self.s[k] = states.s
         if law is not None:
             self.s_d[k] = law.s_d

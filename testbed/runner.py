@@ -18,7 +18,15 @@ from numpy.typing import NDArray
 from testbed import __version__
 from testbed.assembly import assemble
 from testbed.build import Built
-from testbed.metrics import agent_metrics, interagent_rms, rms, steady_window
+from testbed.metrics import (
+    agent_metrics,
+    formed_at,
+    interagent_rms,
+    masked_rms,
+    named_windows,
+    rms,
+    steady_window,
+)
 from testbed.recorder import Recorder
 from testbed.scenario import Scenario
 from testbed.sim import Report, RunResult, Simulation
@@ -176,34 +184,58 @@ def add_reports(summary: dict[str, Any], reports: list[Report], result: RunResul
 
 
 def summarise(built: Built, result: RunResult, rec: Recorder, wall_s: float) -> dict[str, Any]:
-    """The ``summary.json`` dictionary of the run-directory contract."""
+    """The ``summary.json`` dictionary of the run-directory contract.
+
+    A follower lost by an ``agent_lost`` fault (the recorder's ``lost_at_s``) counts up to the
+    sample of its loss and no further: its own figures, the formation's RMS and inter-agent RMS,
+    and when the formation first formed (``formation.formed_at_s``, :func:`formed_at`) all leave
+    its frozen aircraft out after that."""
     sc = built.scenario
     k = rec.count
     t = rec.t[:k]
     lows, highs = built.gains.s_low, built.gains.s_high
+    n = built.graph.n
+    thr = sc.metrics.convergence_threshold_m
+    windows = sc.metrics.windows
+    zeta_all = rec.zeta_norm[:k]
+    counted = t[:, None] <= rec.lost_at_s[None, :] + 1e-9  # (K, n): not yet lost
+    counted[:1] = True  # every agent counts at the first sample
+    formed_s = formed_at(t, zeta_all, counted, thr) if k else None
     agents = []
     for i, agent_id in enumerate(built.graph.ids):
         row: dict[str, Any] = {"id": agent_id}
+        ki = max(1, int(np.count_nonzero(counted[:, i]))) if k else 0
         row.update(
             agent_metrics(
-                t,
-                rec.zeta_norm[:k, i],
-                rec.s[:k, i],
+                t[:ki],
+                rec.zeta_norm[:ki, i],
+                rec.s[:ki, i],
                 float(lows[i]),
                 float(highs[i]),
-                sc.metrics.convergence_threshold_m,
+                thr,
                 sc.metrics.steady_after_s,
+                formed_s,
+                windows,
             )
         )
-        row["final_speed_error_mps"] = float(abs(rec.s[k - 1, i] - rec.s_d[k - 1, i]))
+        row["final_speed_error_mps"] = float(abs(rec.s[ki - 1, i] - rec.s_d[ki - 1, i]))
         # [low, high] of S_i (m/s); an infinite bound is written as null
         row["speed_limits_mps"] = [float(lows[i]), float(highs[i])]
         if rec.keep_series:
-            row["final_pointing_error"] = float(rec.pointing_error[k - 1, i])
+            row["final_pointing_error"] = float(rec.pointing_error[ki - 1, i])
         row["packets_sent"] = None  # no network model in this plant: links are ideal
         row["packets_received"] = None
         agents.append(row)
-    zeta_all = rec.zeta_norm[:k]
+    steady, too_short = steady_window(t, sc.metrics.steady_after_s)
+    masks, _ = named_windows(t, windows)
+    if k and np.all(counted):
+        whole = float(rms(zeta_all.ravel()))
+    else:
+        whole = masked_rms(zeta_all, counted) if k else None
+
+    def in_window(mask: NDArray[np.bool_] | None) -> float | None:
+        return None if mask is None else masked_rms(zeta_all, counted & mask[:, None])
+
     return {
         "schema": SUMMARY_SCHEMA,
         "testbed_version": __version__,
@@ -212,16 +244,23 @@ def summarise(built: Built, result: RunResult, rec: Recorder, wall_s: float) -> 
         "status": result.status,
         "plant": sc.plant,
         "dimension": sc.dimension,
-        "n_agents": built.graph.n,
+        "n_agents": n,
         "sim_time_s": result.sim_time_s,
         "duration_s": sc.duration_s,
         "wall_time_s": wall_s,
         "real_time_factor": result.sim_time_s / wall_s if wall_s > 0 else None,
         "agents": agents,
         "formation": {
-            "rms_position_error_m": float(rms(zeta_all.ravel())) if k else None,
+            "rms_position_error_m": whole,
+            "formed_at_s": formed_s,
+            "rms_position_error_formed_m": None if formed_s is None else in_window(t >= formed_s),
+            "rms_position_error_steady_m": None if too_short else in_window(steady),
+            "rms_position_error_windows_m": {name: in_window(m) for name, m in masks.items()},
             "rms_interagent_error_m": interagent_rms(
-                rec.zeta_sq_sum[:k], rec.zeta_sum[:k], built.graph.n
+                rec.zeta_sq_sum[:k],
+                rec.zeta_sum[:k],
+                n,
+                None if rec.counted is None else rec.counted[:k],
             ),
         },
         "blocks": result.fire_counts,
@@ -230,10 +269,15 @@ def summarise(built: Built, result: RunResult, rec: Recorder, wall_s: float) -> 
 
 
 def _run_warnings(sc: Scenario, t: NDArray[np.float64]) -> list[str]:
-    """Warnings only the run can tell (a steady window too short for an RMS), less those the
-    scenario's ``warnings.ignore`` silences."""
+    """Warnings only the run can tell (a steady window, or a window of ``metrics.windows``, too
+    short for an RMS), less those the scenario's ``warnings.ignore`` silences."""
+    out = []
     too_short = steady_window(t, sc.metrics.steady_after_s)[1]
-    return [too_short] if too_short and "steady_window" not in sc.warnings.ignore else []
+    if too_short and "steady_window" not in sc.warnings.ignore:
+        out.append(too_short)
+    if "rms_window" not in sc.warnings.ignore:
+        out.extend(named_windows(t, sc.metrics.windows)[1])
+    return out
 
 
 WALL_CLOCK_FIELDS = ("wall_time_s", "real_time_factor")

@@ -609,6 +609,12 @@ TECSParamsSpec: type[_Model] = create_model(
 )
 
 
+MAX_RMS_WINDOWS = 16
+"""The most named RMS windows (``metrics.windows``) a scenario may give."""
+WindowName = Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_]*$", max_length=40)]
+WindowBound = Annotated[float, BeforeValidator(_number), Field(ge=0, le=1e6)]
+
+
 class Metrics(_Model):
     """How the summary judges a run."""
 
@@ -616,10 +622,17 @@ class Metrics(_Model):
     steady_after_s: NonNeg = 60.0
     recovery_hold_s: Annotated[float, BeforeValidator(_number), Field(ge=0, le=1e5)] = 10.0
     """After a fault, how long every agent must stay within the threshold to have recovered."""
+    windows: Annotated[
+        dict[WindowName, tuple[WindowBound, WindowBound | None]],
+        Field(max_length=MAX_RMS_WINDOWS),
+    ] = {}
+    """Named time windows [start_s, end_s] (s; end_s null: to the end) over which the summary
+    also gives the RMS of |zeta_i| (``rms_position_error_windows_m``): ``{from_40s: [40, null]}``.
+    A window with too few samples in the run gives null and an ``rms_window`` warning."""
 
 
 WARNING_IDS = ("proposition1", "no_leader_gain", "unused_environment", "virtual_leader",
-               "steady_window")  # fmt: skip
+               "steady_window", "rms_window", "unused_eta")  # fmt: skip
 """The warnings a scenario can silence (``warnings.ignore``), as docs/scenarios.md lists them."""
 
 
@@ -746,9 +759,14 @@ class Scenario(_Model):
     @model_serializer(mode="wrap")
     def _dump(self, handler: SerializerFunctionWrapHandler) -> Any:
         """Leave ``warnings`` out of dumps while it silences nothing (and ``middle_loop`` and
-        ``tecs`` while they are the defaults), so the run ids of batches and the run
-        directory's ``scenario.yaml`` stay those of scenarios without the fields."""
+        ``tecs`` while they are the defaults, and ``metrics.windows`` while it names none), so
+        the run ids of batches and the run directory's ``scenario.yaml`` stay those of scenarios
+        without the fields."""
         data = handler(self)
+        if isinstance(data, dict) and not self.metrics.windows:
+            metrics = data.get("metrics")
+            if isinstance(metrics, dict):
+                metrics.pop("windows", None)
         if isinstance(data, dict) and not self.warnings.ignore:
             data.pop("warnings", None)
         if isinstance(data, dict) and self.middle_loop == "paper" and self.tecs == TECSParamsSpec():
@@ -1358,6 +1376,10 @@ def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None)
             f"{shear.roughness_m:g} m (the log law is 0 there)",
         )
 
+    for name, (start, end) in scenario.metrics.windows.items():
+        if end is not None and not end > start:
+            fail(("metrics", "windows", name), f"[{start:g}, {end:g}]: end_s must be after "
+                 "start_s")  # fmt: skip
     _check_faults(scenario, fail)
 
 

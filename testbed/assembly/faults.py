@@ -31,7 +31,7 @@ def add_faults(built: Any, parts: Parts) -> Assembly:
         block = FaultBlock(
             sc.faults, built.graph.ids, control, sc.rates_hz.physics,
             receiver=h.get("gps.receiver"), network=h.get("network"), fleet=h.get("fleet"),
-            scenario=sc, speed_limits=(built.gains.s_low, built.gains.s_high),
+            scenario=sc,
         )  # fmt: skip
         blocks.insert(0, block)
     sim = Simulation(parts.physics_hz, parts.n_ticks, parts.plant, blocks)
