@@ -39,8 +39,9 @@ G = 9.81  # m/s^2, Sec. VI
 
 @dataclass(frozen=True)
 class MiddleLoopParams:
-    """Gains and limits of the three loops. The attitude limits and the airspeed range
-    (ARSPD_FBW_MIN / MAX, Sec. VI) are the FBWA's (:class:`FBWAParams`)."""
+    """Gains and limits of the three loops (all PI: kd = 0). The attitude limits and the airspeed
+    range (ARSPD_FBW_MIN / MAX, Sec. VI) are the FBWA's (:class:`FBWAParams`). Each value's unit,
+    and where it comes from (the paper gives no gains), is in docs/gains.md."""
 
     pitch: PIDGains = field(
         default_factory=lambda: PIDGains(kp=1.0, ki=0.1, kd=0.0, lo=-0.349, hi=0.349)
@@ -48,8 +49,10 @@ class MiddleLoopParams:
     roll: PIDGains = field(  # rad of bank per rad of course error
         default_factory=lambda: PIDGains(kp=3.0, ki=0.02, kd=0.0, lo=-0.873, hi=0.873)
     )
-    # tuned so that the X8's speed step response is first order with a pole near the law's
-    # -0.4 1/s (Sec. VII), measured by tests/test_speed_pole.py (0.43 1/s)
+    # project choice (the paper gives no gains, docs/gains.md): tuned so that the X8's speed
+    # step response is close to the law's first-order model with pole -0.4 1/s (Sec. VI-VII).
+    # tests/test_speed_pole.py measures 1/t63 from a bumpless 18 m/s trim: +3 m/s 0.39 1/s,
+    # -3 m/s 0.32 1/s (slower: less thrust per throttle and a shallower drag slope at 15-18 m/s)
     throttle: PIDGains = field(
         default_factory=lambda: PIDGains(kp=0.02, ki=0.008, kd=0.0, lo=0.0, hi=1.0, tau_d=0.2)
     )
