@@ -588,6 +588,7 @@ _TECS_RANGES: dict[str, dict[str, float]] = {
     "TRIM_THROTTLE": {"ge": 0, "le": 100}, "THR_SLEWRATE": {"ge": 0, "le": 1000},
     "STALL_PREVENTION": {"ge": 0, "le": 1}, "PROP_FAIL_DETECT": {"ge": 0, "le": 1},
     "PROP_FAIL_TIME_S": {"gt": 0, "le": 100}, "PROP_FAIL_ARSPD": {"gt": 0, "le": 200},
+    "PROP_FAIL_RETRY_S": {"ge": 0, "le": 1e4},
 }  # fmt: skip
 
 TECSParamsSpec: type[_Model] = create_model(

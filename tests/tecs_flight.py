@@ -63,10 +63,12 @@ def fly_tecs(
     params: TECSParams | None = None,
     fbwa: FBWAParams | None = None,
     motor_fails_at_s: float | None = None,
+    motor_back_at_s: float | None = None,
 ) -> Flight:
     """One X8 trimmed at ``speed_mps`` and ``height_m`` above the origin, flown for
     ``duration_s`` with the demands ``height_dem(t)`` (m up) and ``airspeed_dem(t)`` (m/s);
-    its motor fails for good at ``motor_fails_at_s`` (None: never)."""
+    its motor fails at ``motor_fails_at_s`` (None: never) until ``motor_back_at_s`` (None: for
+    good)."""
     fbwa = fbwa or FBWAParams()
     system = fbwa_system_xml(fbwa, PHYSICS_HZ, AUTOPILOT_HZ)
     a = JSBSimAircraft("skywalker_x8", 1 / PHYSICS_HZ, 0, ORIGIN, systems=(system,))
@@ -83,7 +85,8 @@ def fly_tecs(
 
         def step(self, tick: int, t: float, bus: Bus) -> None:
             if motor_fails_at_s is not None and t >= motor_fails_at_s:
-                a.set_failure("motor", True)
+                back = motor_back_at_s is not None and t >= motor_back_at_s
+                a.set_failure("motor", not back)
             st = bus["aircraft"]
             speed = np.linalg.norm(st.velocity_mps, axis=1)
             dt = 1.0 / CONTROL_HZ

@@ -19,7 +19,7 @@ import yaml
 from tecs_flight import fly_tecs, step_response
 
 from testbed.autopilot.fbwa import GRAVITY_MSS, FBWAParams
-from testbed.autopilot.tecs import TECS, TECSMiddleLoop, TECSParams
+from testbed.autopilot.tecs import PROBE_S, TECS, TECSMiddleLoop, TECSParams
 from testbed.build import load_and_build
 from testbed.geodesy import Origin
 from testbed.plants.jsbsim_aircraft import LANDED_SINK_MPS, JSBSimAircraft
@@ -268,9 +268,35 @@ def test_motor_failure_glides_at_thr_min_above_arspd_fbw_min():
     assert f.airspeed[after].min() > FBWA.AIRSPEED_MIN
     assert f.gliding[-1] and f.throttle[-1] == FBWA.THR_MIN / 100.0
     glide = f.t >= 20.0
-    assert np.all(f.throttle[glide] == FBWA.THR_MIN / 100.0)
+    # THR_MIN except while it probes the motor (docs/tecs.md 3.7): at most PROBE_S in every
+    # PROP_FAIL_RETRY_S + PROBE_S, and the dead motor keeps it gliding
+    probing = glide & (f.throttle > FBWA.THR_MIN / 100.0)
+    p = TECSParams()
+    assert 0 < probing.sum() * 0.1 <= PROBE_S * (1 + 20.0 / (p.PROP_FAIL_RETRY_S + PROBE_S))
+    assert f.gliding[glide].all()
     sink = -np.polyfit(f.t[glide], f.height[glide], 1)[0]
     assert 1.0 < sink < TECSParams().TECS_SINK_MIN  # traded height, slower than the idle sink
+
+
+def test_a_motor_that_comes_back_is_found_by_the_next_probe():
+    """The motor fails at 10 s and works again from 15 s: the probe PROP_FAIL_RETRY_S after the
+    failure was declared (about 13.5 s) finds the energy growing and ends the glide, the
+    throttle answers the height demand again and the height comes back to within 2 m of it.
+    Catches a detector that latches for the flight (the 5 s motor failure of the paper
+    scenario then glides into the ground) and a probe that never clears the flag."""
+    p = TECSParams()
+    f = fly_tecs(lambda t: 300.0, lambda t: V0, 60.0, height_m=300.0, motor_fails_at_s=10.0,
+                 motor_back_at_s=15.0)  # fmt: skip
+    assert f.status == "completed"
+    declared = f.t[np.argmax(f.gliding)]
+    assert 10.0 < declared < 15.0  # found before the motor is back
+    cleared = f.t[(f.t > declared) & ~f.gliding][0]
+    assert declared + p.PROP_FAIL_RETRY_S < cleared <= declared + p.PROP_FAIL_RETRY_S + PROBE_S
+    after = f.t > cleared
+    assert not f.gliding[after].any()
+    assert f.throttle[after].max() > 0.9  # climbing back at full throttle
+    assert abs(f.height[-1] - 300.0) < 2.0
+    assert f.airspeed[f.t >= 10.0].min() > FBWA.AIRSPEED_MIN
 
 
 # -- flight figures on the paper scenario -------------------------------------------------------

@@ -96,6 +96,7 @@ class TECSParams:
     PROP_FAIL_DETECT: int = 1  # 0 or 1 (the testbed's detector, 3.7)
     PROP_FAIL_TIME_S: float = 0.5  # s
     PROP_FAIL_ARSPD: float = 14.0  # m/s, flown once the propulsion has failed
+    PROP_FAIL_RETRY_S: float = 10.0  # s between probes of a failed motor; 0: failed for good
 
     @classmethod
     def names(cls) -> list[str]:
@@ -120,6 +121,10 @@ class TECSOutput:
 
 
 _UNDERSPEED_HOLD_S = 3.0  # AP_TECS: underspeed clears only 3 s after the speed last was low
+PROBE_S = 3.0
+"""How long a probe of a failed motor lasts (s, docs/tecs.md 3.7): the throttle slews to THR_MAX
+in 1 s at the default THR_SLEWRATE, and the energy-rate filter (0.5 s) then needs PROP_FAIL_TIME_S
+of a gain."""
 
 
 class TECS:
@@ -144,6 +149,13 @@ class TECS:
         self.bad_descent = np.zeros(n, dtype=bool)
         self._underspeed_since = z.copy()
         self._fail_time = z.copy()
+        # the retry of 3.7: time since the failure was declared or last probed, the probe under
+        # way, its age, how long it has seen the energy grow, and its throttle
+        self._since_probe = z.copy()
+        self.probing = np.zeros(n, dtype=bool)
+        self._probe_age = z.copy()
+        self._probe_gain = z.copy()
+        self._probe_thr = z.copy()
         self.tas = z.copy()
         self._integ_dtas = z.copy()
         self._vdot_lpf = z.copy()
@@ -291,6 +303,8 @@ class TECS:
             self.propulsion_failed = self.propulsion_failed | (
                 self._fail_time >= p.PROP_FAIL_TIME_S - 1e-9
             )
+            if p.PROP_FAIL_RETRY_S > 0:
+                self._probe(dt, thr_min, thr_max)
             gliding = self.propulsion_failed | (f.THR_MAX == 0)
         # 8. specific energies
         spe_dem, ske_dem = self.hgt_dem * g, 0.5 * self.tas_dem_adj**2
@@ -368,6 +382,7 @@ class TECS:
         self._integ_thr = np.where(forced, self._integ_thr, integ)
         self._last_thr = np.where(forced, self._last_thr, thr)
         thr = np.where(self.underspeed, 1.0, np.where(gliding, 0.0, thr + integ))
+        thr = np.where(gliding & self.probing, self._probe_thr, thr)
         self._thr_clip = np.where(thr > thr_max, 1, np.where(thr < thr_min, -1, 0)).astype(np.int8)
         thr = clamp(thr, thr_min, thr_max)
         self.throttle_dem = thr
@@ -384,6 +399,28 @@ class TECS:
                           self.hgt_rate_dem.copy(), self.underspeed.copy(),
                           self.propulsion_failed | (f.THR_MAX == 0), self.bad_descent.copy(),
                           w_k)  # fmt: skip
+
+    def _probe(self, dt: float, thr_min: float, thr_max: float) -> None:
+        """The retry of docs/tecs.md 3.7: PROP_FAIL_RETRY_S after a failure was declared (or last
+        probed), the throttle slews to THR_MAX for up to :data:`PROBE_S` while the glide goes
+        on; a total energy rate above zero for PROP_FAIL_TIME_S of it means the motor answers,
+        and the flag clears. A dead motor loses energy throughout and the glide continues."""
+        p, f = self.p, self.fbwa
+        failed = self.propulsion_failed
+        idle = failed & ~self.probing
+        self._since_probe = np.where(idle, self._since_probe + dt, 0.0)
+        self.probing = self.probing | (idle & (self._since_probe >= p.PROP_FAIL_RETRY_S - 1e-9))
+        self.probing &= failed
+        self._probe_age = np.where(self.probing, self._probe_age + dt, 0.0)
+        self._probe_gain = np.where(self.probing & (self._stedot_lpf > 0.0),
+                                    self._probe_gain + dt, 0.0)  # fmt: skip
+        slew = dt * (thr_max - thr_min) * p.THR_SLEWRATE / 100.0 if p.THR_SLEWRATE else thr_max
+        self._probe_thr = np.where(self.probing, np.minimum(self._probe_thr + slew, thr_max),
+                                   max(f.THR_MIN / 100.0, 0.0))  # fmt: skip
+        answers = self.probing & (self._probe_gain >= p.PROP_FAIL_TIME_S - 1e-9)
+        self.propulsion_failed = failed & ~answers
+        self.probing &= ~answers & (self._probe_age < PROBE_S - 1e-9)
+        self._fail_time = np.where(answers, 0.0, self._fail_time)
 
     def _start(self, h: Array, airspeed: Array, airspeed_dem: Array, theta: Array,
                tas_min: Array, tas_max: float) -> None:  # fmt: skip

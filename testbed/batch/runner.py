@@ -3,10 +3,16 @@ nothing.
 
 Layout of the batch directory ``DIR``::
 
-    DIR/batch.json        what the batch is (manifest_of): written at its first start
+    DIR/batch.json        what the batch is (manifest_of): written at its first start; each
+                          session that ends (not one killed) adds its timing to ``sessions``
+                          (wall time, simulation-loop time, their share: BatchOutcome.timing)
     DIR/.lock             held (fcntl.flock) by the batch running into DIR
-    DIR/results.parquet   one row per run (written atomically after every finished run)
+    DIR/results.parquet   one row per run (replaced atomically: at the first run of a session,
+                          then at most every max(2 s, 500 x its write time), and at the end;
+                          testbed.batch.table)
     DIR/results.csv       the same table as CSV (the fallback when the parquet is damaged)
+    DIR/results.journal.jsonl  only while a batch runs or after one was killed: the rows not yet
+                          in the table, one JSON line each (folded in by the next start)
     DIR/runs/<run_id>/    each run's directory (testbed.run_dir: summary.json,
                           timeseries.parquet, scenario.yaml, versions.json; and recording.rrd
                           with --record all, or failed runs' with --record failed)
@@ -22,7 +28,8 @@ failed ones) and records, without running them again, runs whose directory is co
 Safety: one batch at a time per ``DIR`` (the lock; a second is refused); a ``DIR`` whose
 ``batch.json`` describes another batch (other scenarios or contents, sweep, seeds, ``--set``,
 ``--duration`` or testbed version) is refused, naming what differs; an unreadable
-``results.parquet`` is replaced by ``results.csv`` when that reads, else refused. Stale staging
+``results.parquet`` is replaced by ``results.csv`` when that reads, else refused; a journal
+record cut short by a kill is dropped and its run recovered from its run directory. Stale staging
 directories of this batch's own naming (``runs/.<run_id>.staging-*``, ``.tmp-*``, ``.old-*``, left
 by killed workers) are removed at the start and end. Every refusal is a :class:`BatchError`,
 one line.
@@ -37,26 +44,38 @@ import math
 import os
 import re
 import shutil
+import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.csv as pacsv
-import pyarrow.parquet as pq
 
 from testbed import __version__
 from testbed.batch.executors import Executor, Stop
+from testbed.batch.table import (
+    JOURNAL,
+    RESULTS,
+    RESULTS_CSV,
+    TABLE_FILES,
+    BatchError,
+    ResultsTable,
+    _one_line,
+    read_results,
+    write_results,
+)
 
 try:
     import fcntl
 except ImportError:  # not POSIX: no lock
     fcntl = None  # type: ignore[assignment]
 
-RESULTS = "results.parquet"
-RESULTS_CSV = "results.csv"
+__all__ = [
+    "JOURNAL", "LOCK", "MANIFEST", "RESULTS", "RESULTS_CSV", "BatchError", "BatchOutcome", "Job",
+    "clean_staging", "closing_table", "manifest_of", "read_results", "run_batch", "run_job",
+    "write_results",
+]  # fmt: skip
 MANIFEST = "batch.json"
 MANIFEST_SCHEMA = "testbed.batch/1"
 LOCK = ".lock"
@@ -64,7 +83,6 @@ LOCK = ".lock"
 _STAGING = re.compile(r"\.([0-9a-f]{16})\.(staging|tmp|old)-(\d+)-[0-9a-f]{8}")
 _RUN_LOCK = re.compile(r"\.[0-9a-f]{16}\.lock")
 _TABLE_TMP = re.compile(r"\.(results\.parquet|results\.csv|batch\.json)\.tmp-(\d+)")
-_STRING_COLUMNS = ("run_id", "scenario", "status", "error", "run_dir")
 KEY_METRICS = (
     "formation.rms_position_error_m",
     "formation.rms_interagent_error_m",
@@ -144,84 +162,6 @@ def _row(job: Job, summary: dict[str, Any] | None, error: str | None, wall: floa
         for k, v in flatten(summary).items():
             row.setdefault(k, v)
     return row
-
-
-class BatchError(ValueError):
-    """A batch directory that cannot be used as asked (one line, naming the file)."""
-
-
-def read_results(out_dir: Path, warn: Callable[[str], None] | None = None) -> list[dict[str, Any]]:
-    """The rows of ``DIR/results.parquet`` (none when there is no table yet).
-
-    A parquet that cannot be read, or is not a results table (no ``run_id``), is replaced by
-    ``results.csv`` when that reads (``warn`` is told); else :class:`BatchError`. A directory
-    in place of either file is a BatchError too (it is never removed).
-    """
-    out_dir = Path(out_dir)
-    path, csv_path = out_dir / RESULTS, out_dir / RESULTS_CSV
-    for p in (path, csv_path):
-        if p.is_dir():
-            raise BatchError(f"{p}: is a directory, not a results table; move it aside")
-    if not path.exists() and not csv_path.exists():
-        return []
-    problem = "is missing"
-    if path.exists():
-        try:
-            return _table_rows(pq.read_table(path))
-        except (OSError, ValueError, pa.ArrowException) as exc:
-            problem = f"is not a readable results table ({_one_line(exc)})"
-    try:
-        options = pacsv.ConvertOptions(column_types=dict.fromkeys(_STRING_COLUMNS, pa.string()),
-                                       strings_can_be_null=True)  # fmt: skip
-        rows = _table_rows(pacsv.read_csv(csv_path, convert_options=options))
-    except (OSError, ValueError, pa.ArrowException) as exc:
-        why = "is missing" if not csv_path.exists() else f"cannot replace it ({_one_line(exc)})"
-        raise BatchError(
-            f"{path}: {problem} and {csv_path.name} {why}; move them aside to start the table "
-            "again (the run directories stay)"
-        ) from None
-    if warn is not None:
-        warn(f"{path}: {problem}; recovered {len(rows)} row(s) from {csv_path.name}")
-    return rows
-
-
-def _table_rows(table: pa.Table) -> list[dict[str, Any]]:
-    """The rows of a results table; ValueError when it has no usable ``run_id`` column."""
-    if "run_id" not in table.column_names:
-        raise ValueError("no run_id column")
-    rows = table.to_pylist()
-    if any(not isinstance(r["run_id"], str) or not r["run_id"] for r in rows):
-        raise ValueError("a row without a run_id")
-    return rows
-
-
-def _one_line(exc: BaseException | str) -> str:
-    text = " ".join(str(exc).split())
-    return text if len(text) <= 200 else text[:197] + "..."
-
-
-def write_results(out_dir: Path, rows: list[dict[str, Any]]) -> None:
-    """Write the table as parquet and CSV, each to a temporary file renamed into place, so an
-    interrupted batch always leaves a valid table. Rows are sorted by batch index."""
-    out_dir = Path(out_dir)
-    rows = sorted(rows, key=lambda r: (r.get("index") is None, r.get("index"), r["run_id"]))
-    names: list[str] = []
-    for r in rows:
-        names.extend(k for k in r if k not in names)
-    columns = {}
-    for name in names:
-        values = [r.get(name) for r in rows]
-        kinds = {type(v) for v in values if v is not None}
-        if kinds <= {int, float} and float in kinds:
-            values = [None if v is None else float(v) for v in values]
-        elif len(kinds) > 1:
-            values = [None if v is None else str(v) for v in values]
-        columns[name] = values
-    table = pa.table(columns)
-    for name, write in ((RESULTS, pq.write_table), (RESULTS_CSV, pacsv.write_csv)):
-        tmp = out_dir / f".{name}.tmp-{os.getpid()}"
-        write(table, tmp)
-        tmp.replace(out_dir / name)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -307,7 +247,7 @@ def _check_manifest(out_dir: Path, manifest: dict[str, Any] | None) -> None:
         return
     if manifest is None:
         return
-    if (out_dir / RESULTS).exists() or (out_dir / RESULTS_CSV).exists():
+    if any((out_dir / name).exists() for name in TABLE_FILES):
         raise BatchError(
             f"--out {out_dir}: has a results table but no {MANIFEST} (written by testbed regress "
             "or an older testbed), so what it holds is unknown; use another --out"
@@ -406,7 +346,12 @@ def _finished(job: Job) -> dict[str, Any] | None:
 class BatchOutcome:
     """What a batch did: every row of the table, and how many ran now, skipped (already in the
     table), recovered (complete run directories not in the table), failed; when a stop was
-    requested, ``interrupted`` is its signal and ``left`` the runs not done."""
+    requested, ``interrupted`` is its signal and ``left`` the runs not done.
+
+    Where this session's time went: ``wall_time_s`` from the call of :func:`run_batch` (or its
+    ``started``) to its return, ``loop_time_s`` the sum of the simulation-loop wall times
+    (``wall_time_s`` of each summary) of the runs it ran, on ``workers`` workers, and
+    ``table_s`` the time spent recording rows (:class:`testbed.batch.table.ResultsTable`)."""
 
     rows: list[dict[str, Any]]
     ran: int
@@ -415,6 +360,30 @@ class BatchOutcome:
     recovered: int = 0
     interrupted: int | None = None
     left: int = 0
+    wall_time_s: float = 0.0
+    loop_time_s: float = 0.0
+    workers: int = 1
+    table_s: float = 0.0
+
+    @property
+    def loop_share(self) -> float | None:
+        """The share of the workers' wall time (``workers x wall_time_s``) spent inside
+        simulation loops; None when nothing ran."""
+        if self.ran == 0 or self.wall_time_s <= 0:
+            return None
+        return self.loop_time_s / (max(1, self.workers) * self.wall_time_s)
+
+    def timing(self) -> dict[str, Any]:
+        """This session's figures, as ``batch.json`` records them (``sessions``)."""
+        share = self.loop_share
+        return {
+            "ran": self.ran, "workers": self.workers,
+            "wall_time_s": round(self.wall_time_s, 3),
+            "loop_time_s": round(self.loop_time_s, 3),
+            "loop_share": None if share is None else round(share, 4),
+            "table_s": round(self.table_s, 4),
+            "interrupted": self.interrupted,
+        }  # fmt: skip
 
 
 def run_batch(
@@ -428,15 +397,21 @@ def run_batch(
     stop: Stop | None = None,
     manifest: dict[str, Any] | None = None,
     warn: Callable[[str], None] | None = None,
+    started: float | None = None,
 ) -> BatchOutcome:
-    """Run ``specs`` (RunSpecs) not yet in ``DIR``'s table; the table is rewritten after each.
+    """Run ``specs`` (RunSpecs) not yet in ``DIR``'s table; each finished run is appended to the
+    table's journal (:class:`testbed.batch.table.ResultsTable`), the table written at the end.
 
     Holds ``DIR/.lock`` throughout. ``manifest`` (:func:`manifest_of`): recorded in a new
-    ``DIR``, compared with an existing one. ``stop``: set by the caller's signal handlers; the
-    executor stops handing out runs, the runs that finish are recorded (also those whose result
-    was cut off but whose run directory is complete), staging is cleaned, and the outcome says
-    ``interrupted``. Raises :class:`BatchError` (nothing run) for a ``DIR`` that cannot be used.
+    ``DIR``, compared with an existing one; this session's timing is added to its ``sessions``
+    (:meth:`BatchOutcome.timing`). ``stop``: set by the caller's signal handlers; the executor
+    stops handing out runs, the runs that finish are recorded (also those whose result was cut
+    off but whose run directory is complete), staging is cleaned, and the outcome says
+    ``interrupted``. ``started``: a :func:`time.monotonic` reading the session's wall time
+    counts from (default: now; the command line passes its own start, so the expansion of the
+    sweep counts). Raises :class:`BatchError` (nothing run) for a ``DIR`` that cannot be used.
     """
+    started = time.monotonic() if started is None else started
     out_dir = Path(out_dir)
     try:
         (out_dir / "runs").mkdir(parents=True, exist_ok=True)
@@ -445,8 +420,27 @@ def run_batch(
     with _locked(out_dir):
         _check_manifest(out_dir, manifest)
         clean_staging(out_dir)
-        return _run_locked(specs, out_dir, executor, record, retry_failed, progress, job_fn,
-                           stop, warn)  # fmt: skip
+        outcome = _run_locked(specs, out_dir, executor, record, retry_failed, progress, job_fn,
+                              stop, warn)  # fmt: skip
+        outcome.wall_time_s = time.monotonic() - started
+        if manifest is not None:
+            _add_session(out_dir, outcome.timing(), warn)
+        return outcome
+
+
+def _add_session(out_dir: Path, timing: dict[str, Any], warn: Callable[[str], None] | None) -> None:
+    """Append ``timing`` to ``batch.json``'s ``sessions`` (not part of what the batch is: the
+    manifest comparison ignores it). A failure only warns: the results are in the table."""
+    path = out_dir / MANIFEST
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        data.setdefault("sessions", []).append(timing)
+        tmp = out_dir / f".{MANIFEST}.tmp-{os.getpid()}"
+        tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+        tmp.replace(path)
+    except (OSError, ValueError, AttributeError) as exc:
+        if warn is not None:
+            warn(f"{path}: could not record this session's timing ({_one_line(exc)})")
 
 
 def _run_locked(
@@ -460,45 +454,46 @@ def _run_locked(
     stop: Stop | None,
     warn: Callable[[str], None] | None,
 ) -> BatchOutcome:
-    rows = {r["run_id"]: r for r in read_results(out_dir, warn)}
-    changed = False
-    todo = []
-    recovered = 0
-    for spec in specs:
-        old = rows.get(spec.run_id)
-        if old is not None and not (retry_failed and old.get("status") != "completed"):
-            continue
-        job = Job(spec, str(out_dir / "runs" / spec.run_id), record)
-        summary = _finished(job) if old is None else None
-        if summary is not None:  # finished, but the batch stopped before recording it
-            rows[spec.run_id] = _row(job, summary, None, _wall(summary))
-            recovered += 1
-            changed = True
-            continue
-        todo.append(job)
-    skipped = len(specs) - len(todo) - recovered
-    bar = None
-    if progress and todo:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(todo), unit="run", desc=out_dir.name, leave=False)
-    failed = 0
+    table = ResultsTable(out_dir, warn)
+    rows = table.rows
+    todo: list[Job] = []
+    recovered = failed = 0
+    loop_s = 0.0
     recorded: set[str] = set()
+    bar = None
 
-    def on_done(job: Job, summary: Any, error: str | None) -> None:
-        nonlocal failed, changed
+    def record_row(job: Job, summary: Any, error: str | None) -> None:
+        nonlocal failed, loop_s
         row = _row(job, summary, error, _wall(summary))
         if row["status"] != "completed":
             failed += 1
-        rows[job.spec.run_id] = row
+        if math.isfinite(row["wall_time_s"]):
+            loop_s += row["wall_time_s"]
+        table.add(row)
         recorded.add(job.key)
-        changed = True
-        write_results(out_dir, list(rows.values()))
+
+    def on_done(job: Job, summary: Any, error: str | None) -> None:
+        record_row(job, summary, error)
         if bar is not None:
             bar.set_postfix_str(f"{failed} failed", refresh=False)
             bar.update(1)
 
     try:
+        for spec in specs:
+            old = rows.get(spec.run_id)
+            if old is not None and not (retry_failed and old.get("status") != "completed"):
+                continue
+            job = Job(spec, str(out_dir / "runs" / spec.run_id), record)
+            summary = _finished(job) if old is None else None
+            if summary is not None:  # finished, but the batch stopped before recording it
+                table.add(_row(job, summary, None, _wall(summary)))
+                recovered += 1
+                continue
+            todo.append(job)
+        if progress and todo:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(todo), unit="run", desc=out_dir.name, leave=False)
         if todo and not (stop is not None and stop.requested):
             if stop is None:
                 executor.run(job_fn, todo, on_done)
@@ -509,18 +504,17 @@ def _run_locked(
             bar.close()
         for job in todo:  # the result was cut off, but the run directory is complete
             if job.key not in recorded and (summary := _finished(job)) is not None:
-                rows[job.spec.run_id] = _row(job, summary, None, _wall(summary))
-                recorded.add(job.key)
-                failed += summary.get("status") != "completed"
-                changed = True
+                record_row(job, summary, None)
         clean_staging(out_dir)
-        if changed or (not todo and rows):
-            write_results(out_dir, list(rows.values()))
+        table.close(force=not todo and bool(rows))
+    skipped = len(specs) - len(todo) - recovered
     ids = {spec.run_id for spec in specs}
     left = len(ids - rows.keys())
     interrupted = stop.signum if stop is not None and stop.requested else None
     return BatchOutcome(list(rows.values()), len(recorded), skipped, failed, recovered,
-                        interrupted, left)  # fmt: skip
+                        interrupted, left, loop_time_s=loop_s,
+                        workers=int(getattr(executor, "workers", 1) or 1),
+                        table_s=table.seconds)  # fmt: skip
 
 
 def _wall(summary: dict[str, Any] | None) -> float:
