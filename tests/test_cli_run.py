@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+import yaml
 
 from testbed.cli import main
 from testbed.scenario import shipped_scenarios
@@ -62,10 +63,18 @@ def error_lines(stderr: str) -> list[str]:
     return [line for line in stderr.splitlines() if line.startswith("error: ")]
 
 
+# uav2 gets speed limits its law keeps it inside only by the barrier (10): without them it
+# reaches 20.63 m/s in this run, while its desired speed s_d stays in 17.0-20.4 m/s, inside them
+# ((A1) holds, checked below), so Theorem 1 iii) (O4) says its speed stays strictly inside.
+UAV2_LIMITS = (12.0, 20.5)
+
+
 @pytest.fixture(scope="module")
 def first_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("cli_run") / "run1"
-    code = run(str(SCENARIO), "--duration", str(DURATION_S), "--quiet", "--out", str(out))
+    limits = "agents.uav2.speed_limits_mps=[{}, {}]".format(*UAV2_LIMITS)
+    code = run(str(SCENARIO), "--duration", str(DURATION_S), "--set", limits, "--quiet",
+               "--out", str(out))  # fmt: skip
     assert code == 0
     return out
 
@@ -88,10 +97,62 @@ def test_summary_contract(first_run: Path):
     for agent in agents:
         assert AGENT_FIELDS <= agent.keys(), AGENT_FIELDS - agent.keys()
         assert agent["min_speed_mps"] <= agent["max_speed_mps"]
-        assert agent["rms_position_error_m"] >= 0
-        assert agent["speed_limit_violations"] >= 0
     assert FORMATION_FIELDS <= summary["formation"].keys()
-    assert summary["formation"]["rms_position_error_m"] >= 0
+
+
+def _per_agent(table: dict, column: str) -> np.ndarray:
+    """(K, n) samples of a per-agent column, agents in the scenario's order."""
+    agent = np.array(table["agent"])
+    return np.stack([np.array(table[column])[agent == a] for a in ("uav1", "uav2")], axis=1)
+
+
+def test_summary_figures_against_the_scenario_in_closed_form(first_run: Path):
+    """unicycle_m3 for 20 s, in closed form: the leader starts at the south end of the
+    rectangle's west side, (-L/2 + r, -W/2, -100) = (-320, -200, -100) m NED, heading north at
+    18 m/s, and is on the 640 m straight for 35.6 s, so over the run R_g = I and every slot
+    q_g + d_i moves at (18, 0, 0) m/s. That fixes each agent's initial error, and two bounds on
+    its RMS: it cannot close on its slot faster than its speed plus the slot's (a lower bound),
+    and the law must beat flying straight on at the initial velocity (an upper bound). The
+    speeds: Theorem 1 (barrier (10), under (A1)) keeps uav2 strictly inside its limits."""
+    summary = read_summary(first_run)
+    table = pq.read_table(first_run / "timeseries.parquet").to_pydict()
+    t = np.array(table["time_s"])[np.array(table["agent"]) == "uav1"]
+    zeta = _per_agent(table, "zeta_norm_m")
+    scenario = yaml.safe_load(SCENARIO.read_text(encoding="utf-8"))
+    path = scenario["leader"]["path"]
+    q_g0 = np.array([-path["length_m"] / 2 + path["corner_radius_m"], -path["width_m"] / 2,
+                     -path["altitude_m"]])  # fmt: skip
+    slot_velocity = np.array([path["speed_mps"], 0.0, 0.0])
+    assert path["speed_mps"] * DURATION_S < path["length_m"] - 2 * path["corner_radius_m"]
+    for i, (agent, spec) in enumerate(zip(summary["agents"], scenario["agents"], strict=True)):
+        init = spec["initial"]
+        zeta0 = np.array(init["position_m"]) - q_g0 - np.array(spec["offset_m"])
+        heading = np.radians(init["heading_deg"])
+        v0 = init["speed_mps"] * np.array([np.cos(heading), np.sin(heading), 0.0])
+        assert zeta[0, i] == pytest.approx(np.linalg.norm(zeta0), rel=1e-12)  # 75.5, 38.1 m
+        # the summary's figures are those of the time series
+        rms = float(np.sqrt(np.mean(zeta[:, i] ** 2)))
+        assert agent["rms_position_error_m"] == pytest.approx(rms, rel=1e-12)
+        assert agent["final_position_error_m"] == zeta[-1, i]
+        open_loop = np.linalg.norm(zeta0 + np.outer(t, v0 - slot_velocity), axis=1)
+        closing = agent["max_speed_mps"] + path["speed_mps"]  # m/s, the fastest |zeta| falls
+        fastest = np.maximum(np.linalg.norm(zeta0) - closing * t, 0.0)
+        low, high = (float(np.sqrt(np.mean(x**2))) for x in (fastest, open_loop))
+        assert low < agent["rms_position_error_m"] < high, (low, agent, high)  # 11.8 < 29.4 < 150
+    n_samples = zeta.size
+    whole = float(np.sqrt(np.sum(zeta**2) / n_samples))
+    assert summary["formation"]["rms_position_error_m"] == pytest.approx(whole, rel=1e-12)
+
+    # Theorem 1: (A1), s_d inside the limits with a margin, gives a speed strictly inside them
+    lo, hi = UAV2_LIMITS
+    uav2 = summary["agents"][1]
+    s_d = _per_agent(table, "s_d_mps")[:, 1]
+    assert lo < s_d.min() and s_d.max() < hi, (s_d.min(), s_d.max())
+    assert lo < uav2["min_speed_mps"] <= uav2["max_speed_mps"] < hi, uav2
+    assert uav2["speed_limit_violations"] == 0
+    assert summary["agents"][0]["speed_limit_violations"] == 0  # uav1 has no limits
+    speeds = _per_agent(table, "s_mps")
+    assert uav2["max_speed_mps"] == speeds[:, 1].max()
 
 
 def test_timeseries_one_row_per_agent_per_control_step(first_run: Path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from speed_step import speed_step_pole
 
@@ -41,12 +42,33 @@ def test_paper_experiment_is_the_default_and_meets_the_targets(name):
         assert agent["rms_position_error_steady_m"] <= 5.0, agent
 
 
+# The paper's flight (Sec. VII): "By t = 40 s, the UAVs have achieved the formation and stay in
+# formation for the remainder of the experiment", with RMS |zeta_i| of 8.80 m and 8.87 m (Fig. 3).
+PAPER_FORMED_BY_S = 40.0
+PAPER_RMS_M = (8.80, 8.87)
+
+
 def test_paper_experiment_runs_on_the_unicycle_plant_too():
-    built = load_and_build(None, overrides=["plant=unicycle"])
+    """The paper scenario on the plant the law was designed for, with the flight's sensing
+    (GNSS, radio): the formation forms by the paper's 40 s, and from then on holds at least as
+    tightly as the paper's aircraft did (its Fig. 3 RMS, per agent), and is inside the threshold
+    at the end. 200 s: 40 s to form and a full lap of the rectangle (2314 m, 129 s) after it."""
+    built = load_and_build(None, overrides=["plant=unicycle"], duration_s=200.0)
     assert any("virtual leader" in w for w in built.warnings)
-    s = run_built(built, keep_series=False).summary
-    assert s["status"] == "completed"
-    assert all(a["converged_at_s"] is not None for a in s["agents"])
+    out = run_built(built, keep_series=False)
+    s = out.summary
+    assert s["status"] == "completed" and s["sim_time_s"] == 200.0
+    rec = out.recorder
+    t, zeta = rec.t[: rec.count], rec.zeta_norm[: rec.count]
+    threshold = built.scenario.metrics.convergence_threshold_m
+    formed = np.flatnonzero(np.all(zeta < threshold, axis=1))  # every agent in its slot
+    assert len(formed) and t[formed[0]] <= PAPER_FORMED_BY_S, t[formed[:1]]  # measured 27.8 s
+    after = t >= PAPER_FORMED_BY_S
+    for i, (agent, paper_m) in enumerate(zip(s["agents"], PAPER_RMS_M, strict=True)):
+        rms = float(np.sqrt(np.mean(zeta[after, i] ** 2)))
+        assert rms <= paper_m, (agent["id"], rms)  # measured 6.3 m and 7.0 m
+        assert agent["final_position_error_m"] < threshold, agent
+        assert agent["rms_position_error_steady_m"] <= paper_m, agent
 
 
 @pytest.mark.parametrize(

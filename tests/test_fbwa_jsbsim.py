@@ -113,12 +113,14 @@ def both_ways():
 
 
 def test_closed_loop_flies_the_same_either_way(both_ways):
-    """The formation errors of the two agree within 10 % (they differ by when the FBWA sees the
-    state: 1/120 s fresher in JSBSim); the autopilot block fires at the frame rate (10 Hz) in
-    JSBSim mode and at 60 Hz in Python."""
+    """The formation errors of the two agree within 1 %, the README's claim ("The paper
+    scenario's RMS errors agree within 1 %"; they differ by when the FBWA sees the state: 1/120 s
+    fresher in JSBSim). Measured: 0.29 % and 0.45 % over these 60 s, 0.90 % and 0.82 % over the
+    full 600 s. The autopilot block fires at the frame rate (10 Hz) in JSBSim mode and at 60 Hz
+    in Python."""
     j, p = (both_ways[k] for k in ("jsbsim", "python"))
     for aj, ap in zip(j["agents"], p["agents"], strict=True):
-        assert aj["rms_position_error_m"] == pytest.approx(ap["rms_position_error_m"], rel=0.10)
+        assert aj["rms_position_error_m"] == pytest.approx(ap["rms_position_error_m"], rel=0.01)
     assert j["status"] == p["status"] == "completed"
     assert j["blocks"]["fbwa"] == 60 * 10
     assert p["blocks"]["fbwa"] == 60 * 60

@@ -4,7 +4,10 @@
 - (8) and (9) against central differences of (6) and (7) along a smooth trajectory;
 - (13) through Proposition 4 i): along the closed loop Z = h^2 (s - s_d)^2 / 2 has
   Z_dot = -gamma h^2 (s - s_d)^2, checked by finite differences;
-- (14): Omega is skew-symmetric, and when R v = b_d it turns R v with b_d (R Omega v = b_d').
+- (14): Omega is skew-symmetric, and when R v = b_d it turns R v with b_d (R Omega v = b_d');
+  away from alignment, against the heading rate of the plane, psi' = eta s_d^2 sin(psi_d - psi)
+  + psi_d', and in R^3 the eta term alone turning R v toward b_d in their common plane at
+  eta s_d^2 sin(angle between them).
 """
 
 from __future__ import annotations
@@ -143,7 +146,8 @@ def test_angular_velocity_is_skew_and_tracks_desired_direction(rng):
     eta = np.full(n, 0.05)
     Om = angular_velocity_control(states.R, states.v, p_d, p_d_dot, s_d, eta)
     assert np.allclose(Om, -np.swapaxes(Om, 1, 2), atol=1e-14)
-    # Aligned case: choose R with R v = b_d; then R Omega v must equal b_d_dot.
+    # Aligned case: choose R with R v = b_d; then R Omega v must equal b_d_dot. (The eta term
+    # of (14) vanishes here; the two tests below check it away from alignment.)
     from conftest import random_rotation
 
     b_d = p_d / s_d[:, None]
@@ -159,6 +163,57 @@ def test_angular_velocity_is_skew_and_tracks_desired_direction(rng):
     turn = np.einsum("nab,nbc,nc->na", R, Om, states.v)
     assert np.allclose(np.einsum("nab,nb->na", R, states.v), b_d, atol=1e-12)
     assert np.allclose(turn, b_d_dot, rtol=1e-10, atol=1e-12)
+
+
+def _planar_frames(psi):
+    c, s = np.cos(psi), np.sin(psi)
+    return np.stack([np.stack([c, -s], axis=1), np.stack([s, c], axis=1)], axis=1)
+
+
+def test_angular_velocity_in_the_plane_is_the_heading_rate_law(rng):
+    """m = 2, v = e1: R = rot(psi) and Omega = [[0, -w], [w, 0]], so R' = R Omega says
+    psi' = w. With p_d = s_d (cos psi_d, sin psi_d), (14) is
+    w = eta s_d^2 sin(psi_d - psi) + psi_d', where psi_d' = (p_d x p_d') / s_d^2 is the turn rate
+    of p_d: the heading error obeys (psi_d - psi)' = -eta s_d^2 sin(psi_d - psi). Checked with
+    eta != 0 away from alignment, and with p_d' = 0 (the eta term alone) too."""
+    n = 400
+    psi = rng.uniform(-np.pi, np.pi, n)
+    psi_d = psi + rng.uniform(-3.0, 3.0, n)  # up to 172 deg off, either side
+    s_d = rng.uniform(8.0, 30.0, n)
+    eta = rng.uniform(1e-4, 0.05, n)
+    p_d = s_d[:, None] * np.stack([np.cos(psi_d), np.sin(psi_d)], axis=1)
+    v = np.tile([1.0, 0.0], (n, 1))
+    R = _planar_frames(psi)
+    for p_d_dot in (rng.normal(scale=3.0, size=(n, 2)), np.zeros((n, 2))):
+        turn = (p_d[:, 0] * p_d_dot[:, 1] - p_d[:, 1] * p_d_dot[:, 0]) / s_d**2
+        expected = eta * s_d**2 * np.sin(psi_d - psi) + turn
+        Om = angular_velocity_control(R, v, p_d, p_d_dot, s_d, eta)
+        assert np.allclose(Om[:, 1, 0], expected, rtol=1e-12, atol=1e-12)
+        assert np.allclose(Om[:, 0, 1], -expected, rtol=1e-12, atol=1e-12)
+        assert np.all(Om[:, 0, 0] == 0) and np.all(Om[:, 1, 1] == 0)
+
+
+def test_eta_term_turns_the_velocity_toward_p_d_on_the_sphere(rng):
+    """m = 3, p_d' = 0: (14) leaves the eta term, and R Omega v, the rate of the unit velocity
+    direction b = R v, is a rotation of b toward b_d = p_d / s_d in the plane of the two, at
+    the angular rate eta s_d^2 sin(theta), theta the angle from b to b_d (Sec. IV, (18) with
+    b_d' = 0): perpendicular to b, along the part of b_d perpendicular to b."""
+    n, m = 300, 3
+    states = random_states(rng, n, m)  # random R, v = e1
+    b = np.einsum("nab,nb->na", states.R, states.v)
+    p_d = rng.normal(scale=10.0, size=(n, m))
+    s_d = np.linalg.norm(p_d, axis=1)
+    b_d = p_d / s_d[:, None]
+    eta = rng.uniform(1e-4, 0.05, n)
+    Om = angular_velocity_control(states.R, states.v, p_d, np.zeros((n, m)), s_d, eta)
+    rate = np.einsum("nab,nbc,nc->na", states.R, Om, states.v)
+    cos_theta = np.einsum("na,na->n", b, b_d)
+    theta = np.arccos(np.clip(cos_theta, -1.0, 1.0))
+    toward = b_d - cos_theta[:, None] * b  # Gram-Schmidt: b_d's part perpendicular to b
+    toward /= np.linalg.norm(toward, axis=1)[:, None]
+    expected = (eta * s_d**2 * np.sin(theta))[:, None] * toward
+    assert np.allclose(rate, expected, rtol=1e-10, atol=1e-12)
+    assert np.all(np.einsum("na,na->n", rate, b_d) > 0)  # toward b_d, never away
 
 
 def _fix_e1(Q):

@@ -8,17 +8,27 @@ import pytest
 from testbed.autopilot.pid import PID, PIDGains
 
 
-def test_integrator_holds_only_when_saturated_and_pushing_further():
-    pid = PID(1, PIDGains(kp=0.0, ki=1.0, kd=0.0, lo=-1.0, hi=1.0), dt=0.1)
+@pytest.mark.parametrize("n", [1, 8])  # one loop, and a bank of loops (vectorised)
+def test_integrator_holds_only_when_saturated_and_pushing_further(n):
+    """A pure integrator (kp = kd = 0) on a constant error e = 5: the integral term grows by
+    ki e dt = 0.5 per step (0.5 is exact in binary, 5 x 0.1 rounding to it), so it reaches the
+    limit 1.0 exactly on the second step; the third step would take it to 1.5, past the limit,
+    so from then on it is held at exactly 1.0, and the output with it."""
+    ki, e, dt = 1.0, 5.0, 0.1
+    pid = PID(n, PIDGains(kp=0.0, ki=ki, kd=0.0, lo=-1.0, hi=1.0), dt=dt)
+    outs, integrals = [], []
     for _ in range(30):  # large positive error: the output saturates at +1
-        out = pid.step(5.0)
-    assert out[0] == 1.0
+        outs.append(pid.step(e).tolist())
+        integrals.append(pid.integral.tolist())
+    step = ki * e * dt
+    assert step == 0.5
+    expected = [[min(k * step, 1.0)] * n for k in range(1, 31)]  # 0.5, 1.0, 1.0, ...
+    assert integrals == expected and outs == expected  # exact: no rounding on the way
     held = pid.integral.copy()
-    assert held[0] == pytest.approx(1.0, abs=0.5 + 1e-12)  # it stopped growing at saturation
-    pid.step(5.0)
+    pid.step(e)
     assert np.array_equal(pid.integral, held)  # still pushing up: held
     pid.step(-2.0)  # error reverses: integrating down is allowed at once
-    assert pid.integral[0] == pytest.approx(held[0] - 0.2)
+    np.testing.assert_allclose(pid.integral, 1.0 - ki * 2.0 * dt, rtol=0, atol=1e-15)  # 0.8
 
 
 def test_lower_saturation_is_symmetric():

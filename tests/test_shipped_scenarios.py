@@ -59,6 +59,14 @@ def test_same_seed_gives_bit_identical_outputs(tmp_path):
 
 
 def test_single_agent_without_edges_runs():
+    """One agent, no neighbours, on the law's own plant with exact states: it starts 53.9 m from
+    its slot (the leader's start (-320, -200, -100) m; it is at (-300, -150, -100) m, offset 0),
+    inside the paper's 40-80 m, with alpha = 200 against the paper's 105 and nobody to wait for,
+    so it is in its slot by the paper's 40 s (Sec. VII) and stays there (converged_at_s: inside
+    the threshold from then to the end). What is left then is the 10 Hz sampling of the law,
+    whose commands are at most one control period old: the error stays under the distance the
+    slot moves in one period, 18 m/s x 0.1 s = 1.8 m (measured: steady RMS 0.26 m, final 0.40 m).
+    """
     built = load_and_build(
         "unicycle_m3",
         overrides=[
@@ -68,7 +76,13 @@ def test_single_agent_without_edges_runs():
         ],
         duration_s=120.0,
     )
-    s = run_built(built, keep_series=False).summary
+    out = run_built(built, keep_series=False)
+    s = out.summary
     assert s["status"] == "completed"
-    assert s["agents"][0]["converged_at_s"] is not None
+    assert out.recorder.zeta_norm[0, 0] == pytest.approx(np.hypot(20.0, 50.0), rel=1e-12)
+    agent = s["agents"][0]
+    assert agent["converged_at_s"] is not None and agent["converged_at_s"] <= 40.0, agent
+    one_period_m = built.scenario.leader.path.speed_mps / built.scenario.rates_hz.control  # 1.8
+    assert agent["rms_position_error_steady_m"] < one_period_m, agent
+    assert agent["final_position_error_m"] < one_period_m, agent
     assert s["formation"]["rms_interagent_error_m"] is None
