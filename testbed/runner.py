@@ -218,6 +218,7 @@ def summarise(built: Built, result: RunResult, rec: Recorder, wall_s: float) -> 
                 windows,
             )
         )
+        row["a1_violated_at_s"] = a1_violated_at(t[:ki], rec.s_d[:ki, i], lows[i], highs[i])
         row["final_speed_error_mps"] = float(abs(rec.s[ki - 1, i] - rec.s_d[ki - 1, i]))
         # [low, high] of S_i (m/s); an infinite bound is written as null
         row["speed_limits_mps"] = [float(lows[i]), float(highs[i])]
@@ -264,14 +265,33 @@ def summarise(built: Built, result: RunResult, rec: Recorder, wall_s: float) -> 
             ),
         },
         "blocks": result.fire_counts,
-        "warnings": list(built.warnings) + _run_warnings(sc, t),
+        "warnings": list(built.warnings) + _run_warnings(sc, t, agents),
     }
 
 
-def _run_warnings(sc: Scenario, t: NDArray[np.float64]) -> list[str]:
-    """Warnings only the run can tell (a steady window, or a window of ``metrics.windows``, too
-    short for an RMS), less those the scenario's ``warnings.ignore`` silences."""
+def a1_violated_at(t: NDArray[np.float64], s_d: NDArray[np.float64], low: float,
+                   high: float) -> float | None:  # fmt: skip
+    """The first sample time (s) at which the desired speed s_d (m/s) is outside the open
+    interval (low, high) of S_i, i.e. assumption (A1) of Theorem 1 fails, or None. Theorem 1
+    (and the barrier h of (10)-(13)) then says nothing: the speed command may be arbitrary."""
+    outside = np.flatnonzero(~((s_d > low) & (s_d < high)))
+    return float(t[outside[0]]) if len(outside) else None
+
+
+def _run_warnings(sc: Scenario, t: NDArray[np.float64], agents: list[dict[str, Any]]) -> list[str]:
+    """Warnings only the run can tell (assumption (A1) violated in flight; a steady window, or a
+    window of ``metrics.windows``, too short for an RMS), less those the scenario's
+    ``warnings.ignore`` silences."""
     out = []
+    broken = [(a["id"], a["a1_violated_at_s"]) for a in agents if a["a1_violated_at_s"] is not None]
+    if broken and "a1_violated" not in sc.warnings.ignore:
+        shown = ", ".join(f"{i} at {at:g} s" for i, at in broken[:6])
+        more = f" and {len(broken) - 6} more" if len(broken) > 6 else ""
+        out.append(
+            f"assumption (A1) violated: the desired speed s_d left the speed limits S_i for "
+            f"{shown}{more} (agents[].a1_violated_at_s): Theorem 1 does not hold from then on, "
+            "and the speed command of (13) is not bounded by the barrier"
+        )
     too_short = steady_window(t, sc.metrics.steady_after_s)[1]
     if too_short and "steady_window" not in sc.warnings.ignore:
         out.append(too_short)

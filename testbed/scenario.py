@@ -633,7 +633,7 @@ class Metrics(_Model):
 
 
 WARNING_IDS = ("proposition1", "no_leader_gain", "unused_environment", "virtual_leader",
-               "steady_window", "rms_window", "unused_eta")  # fmt: skip
+               "steady_window", "rms_window", "unused_eta", "a1_violated")  # fmt: skip
 """The warnings a scenario can silence (``warnings.ignore``), as docs/scenarios.md lists them."""
 
 
