@@ -15,9 +15,32 @@ Reported as aircraft-seconds simulated per wall second, with the ratios full/raw
 the loop that is JSBSim: 1 means our code costs nothing, 0.5 that it costs as much as the FDM)
 and recorded/full. Set-up (loading, trimming) is not timed.
 
+Then two more measurements (each can be left out):
+
+(d) the default scenario, ``paper_2019_rectangle`` as shipped (its X8 leader under L1 guidance
+    and two followers: 3 aircraft, every environment model of the scenario on: wind with
+    coherent light turbulence, GNSS, pitot noise, the lossy MAVLink network), its first
+    ``scenario_duration_s`` seconds (default 60: the convergence into the formation and the
+    first turn), recording off as in (b), beside (a) with the same number of aircraft. Reported
+    as aircraft-seconds per wall second, full/raw and the real-time factor (simulated seconds
+    per wall second). Set-up is not timed here either;
+(e) start-up, each a whole process as a user starts it (``python -m testbed``, which is what the
+    ``testbed`` script runs), timed from launch to exit: ``testbed run --duration 1 --no-rrd
+    --no-tlog`` of the default scenario (parse, build, load and trim three X8s, one second of
+    flight, write the run directory), against a ``python -c`` that imports JSBSim, loads one
+    X8 and steps it for one second (:data:`BASELINE_CODE`: the floor any JSBSim program pays),
+    and their ratio; ``testbed --help`` and ``testbed validate paper_2019_rectangle``. Each
+    command runs once untimed first (the disk caches, and the record of the models that load
+    kept by ``jsbsim_aircraft.check_loads``), then ``repeats`` times interleaved.
+
 On a shared machine the load changes between measurements, so each size is measured
 ``repeats`` times with (a), (b) and (c) interleaved, and the figures are medians: the rates'
-medians, and the medians of each repeat's ratios (adjacent measurements share the load).
+medians, and the medians of each repeat's ratios (adjacent measurements share the load). (d)
+and (e) are interleaved the same way.
+
+``--json`` writes ``{"rows": [...]}``: a row per size (keyed ``n``), the row of (d) (keyed
+``scenario``) and a row per start-up command (keyed ``startup``: ``run_1s``, ``python_c_jsbsim``,
+``help``, ``validate``; ``run_1s`` also carries ``over_python_c``).
 """
 
 from __future__ import annotations
@@ -26,6 +49,8 @@ import json
 import math
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -38,20 +63,54 @@ from testbed.limits import MAX_BENCH_DURATION_S, MAX_RECORD_BYTES, record_bytes,
 SIZES = (1, 3, 10, 30, 100)
 MAX_SIZE = 250  # followers; MAVLink's system ids allow 254 (testbed.limits.MAX_MAVLINK_AGENTS)
 MAX_REPEATS = 100
+SCENARIO = "paper_2019_rectangle"
+SCENARIO_DURATION_S = 60.0
+"""(d): the first minute of the default scenario: the convergence and a turn."""
+SCENARIO_MAX_DURATION_S = 600.0  # its own duration_s
+
+BASELINE_CODE = """\
+import jsbsim
+jsbsim.FGJSBBase().debug_lvl = 0
+fdm = jsbsim.FGFDMExec(None)
+fdm.set_debug_level(0)
+fdm.set_engine_path({engines!r})
+fdm.set_systems_path({folder!r})
+fdm.set_aircraft_path({root!r})
+fdm.set_dt(1 / 120)
+assert fdm.load_model("skywalker_x8")
+fdm["ic/h-sl-ft"] = 1312.0
+fdm["ic/u-fps"] = 59.0
+fdm.run_ic()
+for _ in range(120):
+    fdm.run()
+"""
+"""(e): the ``python -c`` baseline, formatted with the shipped aircraft folders: import JSBSim,
+load the X8 and step it for 1 s at 120 Hz (400 m above sea level, 18 m/s)."""
 
 
 def option_problem(
-    sizes: list[int], duration_s: float | None, repeats: int, json_path: Path | None = None
+    sizes: list[int],
+    duration_s: float | None,
+    repeats: int,
+    json_path: Path | None = None,
+    scenario_duration_s: float | None = None,
 ) -> str | None:
     """What is wrong with the options of ``testbed bench``, as the error line names it (``--duration
     inf: ...``), or None. Checked before anything runs: ``--duration`` must be a finite number of
-    seconds in [1, MAX_BENCH_DURATION_S], and ``--json`` a file that can be created (not a folder,
-    in an existing folder)."""
+    seconds in [1, MAX_BENCH_DURATION_S], ``--scenario-duration`` whole control periods (0.1 s)
+    in [1, 600] (the scenario's own length), and ``--json`` a file that can be created (not a
+    folder, in an existing folder)."""
     if not sizes or any(not 1 <= n <= MAX_SIZE for n in sizes):
         return f"--sizes: each must be 1..{MAX_SIZE} followers"
     if duration_s is not None and not 1.0 <= duration_s <= MAX_BENCH_DURATION_S:
         return (f"--duration {duration_s:g}: must be a number of seconds in [1, "
                 f"{MAX_BENCH_DURATION_S:g}]")  # fmt: skip
+    d = scenario_duration_s
+    if d is not None and not (
+        1.0 <= d <= SCENARIO_MAX_DURATION_S and abs(d * 10 - round(d * 10)) < 1e-9
+    ):
+        return (f"--scenario-duration {d:g}: must be a number of seconds in [1, "
+                f"{SCENARIO_MAX_DURATION_S:g}], whole tenths (control periods)")  # fmt: skip
     if not 1 <= repeats <= MAX_REPEATS:
         return f"--repeats: 1..{MAX_REPEATS}"
     if duration_s is not None:  # (c) records: its scenario must pass the recording limit
@@ -160,15 +219,144 @@ def loop_rate(n: int, duration_s: float, record: bool) -> float:
     return (n + 1) * result.sim_time_s / wall
 
 
+def scenario_rate(duration_s: float) -> tuple[int, float, float]:
+    """(d): (aircraft, aircraft-seconds per wall second, real-time factor) of the first
+    ``duration_s`` seconds of the default scenario as shipped, recording off."""
+    from testbed.build import load_and_build
+    from testbed.runner import make_simulation
+
+    built = load_and_build(SCENARIO, duration_s=duration_s)
+    sc = built.scenario
+    aircraft = len(sc.agents) + (sc.leader.kind == "aircraft")
+    sim, _ = make_simulation(built, keep_series=False)
+    t0 = time.perf_counter()
+    result = sim.run()
+    wall = time.perf_counter() - t0
+    if result.status != "completed":
+        raise RuntimeError(f"bench run of {SCENARIO} ended {result.status} at "
+                           f"{result.sim_time_s} s")  # fmt: skip
+    return aircraft, aircraft * result.sim_time_s / wall, result.sim_time_s / wall
+
+
+def run_scenario(
+    duration_s: float = SCENARIO_DURATION_S, repeats: int = 3, out=print
+) -> dict[str, Any]:
+    """(d) beside (a) with as many aircraft, ``repeats`` times interleaved: the row keyed
+    ``scenario``, printed as a line of its own."""
+    samples = []
+    for _ in range(repeats):
+        aircraft, full, rtf = scenario_rate(duration_s)
+        samples.append((raw_rate(aircraft, duration_s), full, rtf))
+    raw, full, rtf = (float(np.median([s[k] for s in samples])) for k in range(3))
+    row = {
+        "scenario": SCENARIO,
+        "aircraft": aircraft,
+        "duration_s": duration_s,
+        "repeats": repeats,
+        "raw_aircraft_s_per_s": raw,
+        "full_aircraft_s_per_s": full,
+        "full_over_raw": float(np.median([f / r for r, f, _ in samples])),
+        "real_time_factor": rtf,
+        "samples": [{"raw": r, "full": f, "real_time_factor": x} for r, f, x in samples],
+    }
+    out(f"\n{'scenario':<22} {'aircraft':>8} {'sim s':>6} {'raw ac-s/s':>11} {'full ac-s/s':>12}"
+        f" {'full/raw':>9} {'x real time':>12}")  # fmt: skip
+    out(f"{SCENARIO:<22} {aircraft:>8} {duration_s:>6g} {raw:>11.0f} {full:>12.1f}"
+        f" {row['full_over_raw']:>9.3f} {rtf:>12.1f}")  # fmt: skip
+    return row
+
+
+STARTUP = {
+    "run_1s": "testbed run --duration 1 --no-rrd --no-tlog --out DIR",
+    "python_c_jsbsim": "python -c: import jsbsim, load one X8, step 1 s",
+    "help": "testbed --help",
+    "validate": f"testbed validate {SCENARIO}",
+}
+"""(e): the start-up rows, by key, with what each runs."""
+
+
+def startup_commands(folder: Path) -> dict[str, list[str]]:
+    """The command line of each :data:`STARTUP` row; the run writes ``folder/run``."""
+    from testbed.plants.jsbsim_aircraft import aircraft_root  # imports no JSBSim
+
+    root = aircraft_root()
+    code = BASELINE_CODE.format(engines=str(root / "Engines"), folder=str(root / "skywalker_x8"),
+                                root=str(root))  # fmt: skip
+    testbed = [sys.executable, "-m", "testbed"]
+    run = ["run", "--duration", "1", "--no-rrd", "--no-tlog", "--out", str(folder / "run")]
+    return {
+        "run_1s": [*testbed, *run],
+        "python_c_jsbsim": [sys.executable, "-c", code],
+        "help": [*testbed, "--help"],
+        "validate": [*testbed, "validate", SCENARIO],
+    }
+
+
+def _wall_s(name: str, cmd: list[str]) -> float:
+    """Seconds from launching ``cmd`` to its exit; RuntimeError when it fails."""
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                          check=False)  # fmt: skip
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        tail = " ".join(proc.stderr.split()[-40:])
+        raise RuntimeError(f"start-up command {name} exited {proc.returncode}: {tail}")
+    return wall
+
+
+def run_startup(repeats: int = 3, out=print) -> list[dict[str, Any]]:
+    """(e): each :data:`STARTUP` command once untimed, then ``repeats`` times interleaved; a row
+    per command (keyed ``startup``) with the median wall time, printed as a table."""
+    tmp = Path(tempfile.mkdtemp(prefix="testbed-bench-startup-"))
+    try:
+        commands = startup_commands(tmp)
+        samples: dict[str, list[float]] = {name: [] for name in commands}
+        for k in range(repeats + 1):  # the first round warms the caches, untimed
+            for name, cmd in commands.items():
+                shutil.rmtree(tmp / "run", ignore_errors=True)  # each run writes a new one
+                wall = _wall_s(name, cmd)
+                if k:
+                    samples[name].append(wall)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    rows = [{"startup": name, "command": STARTUP[name], "repeats": repeats,
+             "wall_s": float(np.median(samples[name])), "samples_s": samples[name]}
+            for name in commands]  # fmt: skip
+    runs, base = samples["run_1s"], samples["python_c_jsbsim"]
+    rows[0]["over_python_c"] = float(np.median([r / b for r, b in zip(runs, base, strict=True)]))
+    out(f"\n{'start-up, whole processes (median of ' + str(repeats) + ')':<58} {'wall s':>7}")
+    for row in rows:
+        extra = f"  {row['over_python_c']:.1f}x python -c" if "over_python_c" in row else ""
+        out(f"  {row['command']:<56} {row['wall_s']:>7.2f}{extra}")
+    return rows
+
+
 def run_bench(
-    sizes=SIZES, duration_s: float | None = None, out=print, repeats: int = 3
+    sizes=SIZES,
+    duration_s: float | None = None,
+    out=print,
+    repeats: int = 3,
+    scenario_duration_s: float | None = SCENARIO_DURATION_S,
+    startup: bool = True,
 ) -> list[dict[str, Any]]:
     """Measure every size ``repeats`` times, interleaved; ``duration_s`` defaults to 20 s of
-    flight shrinking with n. ValueError on the options :func:`option_problem` refuses."""
-    problem = option_problem(list(sizes), duration_s, repeats)
+    flight shrinking with n. Then the default scenario's first ``scenario_duration_s`` seconds
+    (None: not measured) and, with ``startup``, the start-up of whole processes, each
+    ``repeats`` times too. ValueError on the options :func:`option_problem` refuses."""
+    problem = option_problem(list(sizes), duration_s, repeats, None, scenario_duration_s)
     if problem:
         raise ValueError(problem)
-    os.environ.setdefault("CI", "1")  # no Rerun analytics from a benchmark
+    os.environ.setdefault("CI", "1")  # no Rerun analytics from a benchmark (nor its processes)
+    rows = _size_rows(sizes, duration_s, out, repeats)
+    if scenario_duration_s is not None:
+        rows.append(run_scenario(scenario_duration_s, repeats, out))
+    if startup:
+        rows.extend(run_startup(repeats, out))
+    return rows
+
+
+def _size_rows(sizes, duration_s: float | None, out, repeats: int) -> list[dict[str, Any]]:
+    """(a), (b) and (c) for every size: a row each, printed as a table."""
     rows = []
     out(f"{'n':>4} {'aircraft':>8} {'raw ac-s/s':>11} {'full ac-s/s':>12} {'recorded':>10}"
         f" {'full/raw':>9} {'rec/full':>9} {'us/ac/tick':>11}")  # fmt: skip
@@ -201,5 +389,6 @@ def run_bench(
 
 
 def write_json(rows: list[dict[str, Any]], path: Path) -> None:
-    """``{"rows": [...]}`` as the issue's contract gives it."""
+    """``{"rows": [...]}`` as the issue's contract gives it (the module docstring: a row per
+    size, the default scenario's and the start-up rows)."""
     Path(path).write_text(json.dumps({"rows": rows}, indent=2) + "\n")

@@ -36,6 +36,7 @@ from testbed.leaders import (
 from testbed.scenario import (
     CirclePath,
     FigureEightPath,
+    Formation,
     LinePath,
     Scenario,
     WaypointsPath,
@@ -47,6 +48,7 @@ from testbed.scenario import (
 from testbed.so_m import planar_rotation
 
 Array = NDArray[np.float64]
+ETA_DEFAULT = Formation.model_fields["eta"].default  # formation.eta when left out (s/m^2)
 
 
 @dataclass(frozen=True)
@@ -160,6 +162,9 @@ def build(scenario: Scenario, source: str, node: yaml.Node | None = None) -> Bui
             "leader.kind is aircraft but the plant is unicycle: the leader flies its path as a "
             "virtual leader (analytic motion)",
         ))  # fmt: skip
+    eta = unused_eta_warning(scenario)
+    if eta is not None:
+        found.append(("unused_eta", eta))
     if not np.any(alpha > 0):
         found.append(("no_leader_gain",
             "every alpha_i is 0: no agent measures the leader's position, so only (O1) and (O2) "
@@ -187,6 +192,32 @@ def _span(values: list[float]) -> str:
     """'155' when all are equal (to 4 digits), else '14.84 to 18'."""
     lo, hi = f"{min(values):.4g}", f"{max(values):.4g}"
     return lo if lo == hi else f"{lo} to {hi}"
+
+
+def unused_eta_warning(scenario: Scenario) -> str | None:
+    """One line naming the eta fields an aircraft run sets to no effect, or None.
+
+    On a plant that flies aircraft the middle loop (Sec. VI, and the TECS loop alike) steers by
+    the course of p_d and never reads the angular velocity Omega_i of (14), the one place the law
+    uses eta_i: any eta gives the same run, byte for byte. Named are the eta fields set to a value
+    other than what leaving them out gives (``formation.eta`` other than its default, the
+    paper's 0.0003; any ``agents[].eta``), so the shipped scenarios, which write the paper's
+    value, and a run directory's ``scenario.yaml``, which writes every field, stay silent.
+    """
+    if not plant_kind(scenario.plant).aircraft:
+        return None
+    names = [] if scenario.formation.eta == ETA_DEFAULT else ["formation.eta"]
+    names += [f"agents.{a.id}.eta" for a in scenario.agents if a.eta is not None]
+    if not names:
+        return None
+    shown = names if len(names) <= 6 else [*names[:6], f"{len(names) - 6} more"]
+    fields = shown[0] if len(shown) == 1 else f"{', '.join(shown[:-1])} and {shown[-1]}"
+    verb = "has" if len(names) == 1 else "have"
+    return (
+        f"{fields} {verb} no effect on plant {scenario.plant}: the Sec. VI middle loop steers by "
+        "course, so Omega of eq. (14) is not used (docs/scenarios.md; warnings: "
+        "{ignore: [unused_eta]} silences this)"
+    )
 
 
 def proposition1_warning(checks: list[A1Check]) -> str | None:
@@ -251,7 +282,7 @@ def check_aircraft(scenario: Scenario, source: str, fail) -> None:
 
     The check runs for every plant, so a scenario can switch to the aircraft plant with --set.
     """
-    from testbed.plants.jsbsim_aircraft import AircraftError, JSBSimAircraft
+    from testbed.plants.jsbsim_aircraft import AircraftError, check_loads
 
     dirs = aircraft_dirs(scenario, source)
     named = [(("agents", k, "aircraft"), a.aircraft) for k, a in enumerate(scenario.agents)]
@@ -261,7 +292,7 @@ def check_aircraft(scenario: Scenario, source: str, fail) -> None:
         key = (name, dirs)
         if key not in _LOADED:
             try:
-                JSBSimAircraft(name, search_dirs=dirs)
+                check_loads(name, dirs)  # JSBSim not even imported for a model known to load
                 _LOADED[key] = None
             except AircraftError as exc:
                 _LOADED[key] = str(exc)

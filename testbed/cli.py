@@ -14,14 +14,25 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from testbed import __version__
-from testbed.build import load_and_build
 from testbed.errors import ScenarioError
-from testbed.scenario import DEFAULT_SCENARIO, resolve_scenario_path
-from testbed.telemetry.session import TelemetryOptions, parse_udp
+
+if TYPE_CHECKING:
+    from testbed.telemetry.session import TelemetryOptions
+
+# Start-up: this module imports only the standard library and testbed.errors; each command
+# imports what it needs (the scenario model, JSBSim, pyarrow, Rerun, dask) when it runs, so
+# ``testbed --help`` and ``testbed validate`` load neither JSBSim, Rerun, pandas nor dask
+# (tests/test_startup.py).
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+DEFAULT_SCENARIO_HELP = "paper_2019_rectangle"
+"""testbed.scenario.DEFAULT_SCENARIO, repeated here for the help text (importing the scenario
+model for it would cost every command line its start-up; tests/test_startup.py checks the two
+agree)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -40,7 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "scenario",
         nargs="?",
-        help=f"a YAML file or the name of a shipped scenario (default: {DEFAULT_SCENARIO})",
+        help=f"a YAML file or the name of a shipped scenario (default: {DEFAULT_SCENARIO_HELP})",
     )
     run.add_argument("--out", type=Path, help="run directory (default: runs/NAME[-k])")
     run.add_argument("--force", action="store_true", help="replace an existing run directory")
@@ -110,6 +121,14 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", type=Path, help="write the figures to this JSON file")
     bench.add_argument("--repeats", type=int, default=3,
                        help="interleaved measurements per size; medians are reported")  # fmt: skip
+    bench.add_argument("--scenario-duration", type=float, default=60.0, metavar="S",
+                       help="simulated seconds of the default-scenario row (default 60: the "
+                       "convergence and a turn)")  # fmt: skip
+    bench.add_argument("--no-scenario", action="store_true",
+                       help="leave out the default-scenario row")  # fmt: skip
+    bench.add_argument("--no-startup", action="store_true",
+                       help="leave out the start-up rows (whole processes: a 1 s run, --help, "
+                       "validate, against python -c loading JSBSim)")  # fmt: skip
 
     plot = sub.add_parser("plot", help="write paper-style PNG figures of a run directory")
     plot.add_argument("run_dir", type=Path, help="a run directory (with timeseries.parquet)")
@@ -206,6 +225,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     """``testbed validate``: check scenarios and sweeps; every problem of a file is an
     ``error:`` line (exit 2 when any), warnings are ``warning:`` lines (exit 0)."""
     from testbed.batch.sweep import expand, load_sweep
+    from testbed.build import load_and_build
 
     sweep = None
     if args.sweep is not None:
@@ -265,7 +285,7 @@ def cmd_list(args: argparse.Namespace) -> int:
     """``testbed list``: the shipped scenarios, sweeps and aircraft, each with one line."""
     from testbed.batch.sweep import shipped_sweeps
     from testbed.data_files import installed_folder, origin_of
-    from testbed.scenario import shipped_scenarios
+    from testbed.scenario import DEFAULT_SCENARIO, shipped_scenarios
 
     folder = shipped_scenarios()
     aircraft = installed_folder("aircraft")
@@ -291,7 +311,7 @@ def _say_source(name: str | None, source: str) -> None:
     """For a shipped name (or the default), which file it resolved to, on stderr: the working
     tree's copy when run from a checkout, else the installed package's."""
     from testbed.data_files import origin_of
-    from testbed.scenario import is_path_like
+    from testbed.scenario import DEFAULT_SCENARIO, is_path_like
 
     if name is None or not is_path_like(name):
         shown = name or f"{DEFAULT_SCENARIO} (the default)"
@@ -383,8 +403,10 @@ def _rrd_problem(rrd: Path, out_dir: Path) -> str | None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``testbed run``: one scenario into its run directory (:func:`testbed.run_dir.run_to_dir`)."""
+    from testbed.build import load_and_build
     from testbed.errors import one_line
     from testbed.run_dir import OutDirError, failed_outputs, out_dir_problem, run_to_dir
+    from testbed.scenario import resolve_scenario_path
 
     try:
         built = load_and_build(args.scenario, args.overrides, args.seed, args.duration)
@@ -438,6 +460,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def _telemetry_options(args: argparse.Namespace, out_dir: Path) -> TelemetryOptions:
     """The recording flags of ``testbed run``; ValueError naming the flag when one is bad."""
+    from testbed.telemetry.session import TelemetryOptions, parse_udp
+
     if args.rrd is not None and args.no_rrd:
         raise ValueError("--rrd and --no-rrd contradict each other")
     if args.connect is not None and not args.connect.startswith(
@@ -572,11 +596,13 @@ def cmd_regress(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from testbed.bench import option_problem, run_bench, write_json
 
-    problem = option_problem(args.sizes, args.duration, args.repeats, args.json)
+    scenario_s = None if args.no_scenario else args.scenario_duration
+    problem = option_problem(args.sizes, args.duration, args.repeats, args.json, scenario_s)
     if problem:  # checked before the (long) measurement, --json's target too
         print(f"error: {problem}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    rows = run_bench(args.sizes, args.duration, repeats=args.repeats)
+    rows = run_bench(args.sizes, args.duration, repeats=args.repeats,
+                     scenario_duration_s=scenario_s, startup=not args.no_startup)  # fmt: skip
     if args.json is not None:
         try:
             write_json(rows, args.json)

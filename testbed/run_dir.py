@@ -646,9 +646,6 @@ def _problems(
     directory: Path, expected_rows: int | None, summary: bool = True
 ) -> Iterator[tuple[str, str]]:
     """(name, problem) of each damaged output in ``directory`` (see :func:`verify_outputs`)."""
-    from testbed.telemetry.rerun_log import verify_rrd
-    from testbed.telemetry.tlog import verify_tlog
-
     checks: list[tuple[str, Callable[[Path], str | None]]] = [
         (VERSIONS_FILE, _json_problem),
         (SCENARIO_FILE, _yaml_problem),
@@ -658,9 +655,13 @@ def _problems(
     if expected_rows is not None or (directory / SERIES_FILE).exists():
         checks.append((SERIES_FILE, lambda path: _parquet_problem(path, expected_rows)))
     if (directory / RECORDING_FILE).exists():
+        from testbed.telemetry.rerun_log import verify_rrd  # imports Rerun: only when needed
+
         checks.append((RECORDING_FILE, verify_rrd))
     tlogs = directory / TLOG_DIR
     if tlogs.is_dir():
+        from testbed.telemetry.tlog import verify_tlog
+
         checks.extend((f"{TLOG_DIR}/{p.name}", verify_tlog) for p in sorted(tlogs.glob("*.tlog")))
     for name, check in checks:
         path = directory / name
@@ -771,8 +772,6 @@ def _sink_message(directory: Path, name: str, problems: list[str]) -> str:
 def _session_errors(session: Any, staging: Path, keep: bool) -> dict[str, str]:
     """The telemetry files that failed, by name in the run directory (as given when written
     elsewhere), with a recording written outside the run directory verified here."""
-    from testbed.telemetry.rerun_log import verify_rrd
-
     if session is None:
         return {}
     errors: dict[str, str] = {}
@@ -784,6 +783,8 @@ def _session_errors(session: Any, staging: Path, keep: bool) -> dict[str, str]:
             errors[os.path.abspath(path)] = problem
     rrd = session.options.rrd
     if rrd is not None and not Path(rrd).is_relative_to(staging) and Path(rrd).exists():
+        from testbed.telemetry.rerun_log import verify_rrd  # imports Rerun: only when needed
+
         problem = verify_rrd(rrd)
         if problem is not None:
             key = os.path.abspath(rrd)

@@ -9,26 +9,35 @@ quantities are imperial; everything this module returns is SI (m, m/s, rad, rad/
 JSBSim silently creates an unknown property on write and ignores writes to read-only ones, so
 every property this module touches is a constant below and is checked against the model's
 property catalog at load time.
+
+Start-up (docs of ``testbed bench``): importing this module loads neither JSBSim nor SciPy
+(JSBSim is imported by the first :class:`JSBSimAircraft`, SciPy's optimiser by the first trim),
+so ``testbed validate`` can check a model without either (:func:`check_loads`). The copy of a
+model folder that carries extra ``<system>`` elements is made once per content (model files and
+systems) and shared by every aircraft loaded from it in the process (:func:`_model_copy`).
 """
 
 from __future__ import annotations
 
+import atexit
+import hashlib
 import io
+import json
 import math
 import os
 import re
+import shutil
 import stat
 import sys
 import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 from xml.etree import ElementTree
 
-import jsbsim
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import least_squares
 
 from testbed.data_files import data_folder
 from testbed.geodesy import Origin
@@ -42,6 +51,9 @@ from testbed.limits import (
     size_text,
 )
 from testbed.units import FT, KG_PER_SLUG, LBF
+
+if TYPE_CHECKING:
+    import jsbsim
 
 Array = NDArray[np.float64]
 
@@ -253,23 +265,20 @@ def _table_problem(path: Path) -> str | None:
     return _TABLES_CHECKED[key]
 
 
-def _with_systems(
-    root: Path, name: str, systems: tuple[str, ...], tmp: Path, entries: list[tuple[Path, bool]]
-) -> Path:
+Files = list[tuple[Path, bytes | None]]
+"""An aircraft folder's contents: (path relative to the folder, its bytes; None for a folder)."""
+
+
+def _with_systems(root: Path, name: str, systems: tuple[str, ...], tmp: Path, files: Files) -> Path:
     """A copy of the aircraft folder ``root/name`` under ``tmp`` whose model XML has
     ``systems`` inserted before its ``<flight_control>`` (or at its end when it has none);
-    returns the new aircraft root (``tmp``). ``entries``: the folder as
-    :func:`check_aircraft_folder` listed it; links are copied as the files they name (each read
-    as a regular file of bounded size: never a device, whatever the link names by now)."""
+    returns the new aircraft root (``tmp``). ``files``: the folder as :func:`_read_folder`
+    read it (a folder's bytes are None)."""
     (tmp / name).mkdir()
-    for rel, is_dir in entries:
-        if is_dir:
+    for rel, data in files:
+        if data is None:
             (tmp / name / rel).mkdir()
         else:
-            try:
-                data = read_regular_file(root / name / rel, MAX_AIRCRAFT_BYTES)
-            except (InputLimitError, OSError) as exc:
-                raise AircraftError(f"{root / name}: {rel}: {exc}") from None
             (tmp / name / rel).write_bytes(data)
     xml_path = tmp / name / f"{name}.xml"
     # bytes kept as they are whatever the file's declared encoding (systems are ASCII)
@@ -281,6 +290,149 @@ def _with_systems(
     xml_path.write_text(text[:at] + "\n".join(systems) + "\n  " + text[at:], encoding="utf-8",
                         errors="surrogateescape")  # fmt: skip
     return tmp
+
+
+def _read_folder(folder: Path, entries: list[tuple[Path, bool]]) -> Files:
+    """The files of an aircraft folder as :func:`check_aircraft_folder` listed it: (path relative
+    to ``folder``, its bytes; None for a folder). Links are read as the files they name, each as
+    a regular file of bounded size (never a device, whatever the link names by now)."""
+    out: Files = []
+    for rel, is_dir in entries:
+        if is_dir:
+            out.append((rel, None))
+            continue
+        try:
+            out.append((rel, read_regular_file(folder / rel, MAX_AIRCRAFT_BYTES)))
+        except (InputLimitError, OSError) as exc:
+            raise AircraftError(f"{folder}: {rel}: {exc}") from None
+    return out
+
+
+def _digest(*parts: object, files: Sequence[tuple[Path, bytes | None]] = ()) -> str:
+    """sha256 of ``parts`` (their ``repr``) and of ``files`` (each path, then its bytes)."""
+    h = hashlib.sha256(repr(parts).encode("utf-8", "surrogateescape"))
+    for rel, data in files:
+        h.update(b"\0d\0" if data is None else b"\0f%d\0" % len(data))
+        h.update(rel.as_posix().encode("utf-8", "surrogateescape") + b"\0")
+        h.update(data or b"")
+    return h.hexdigest()
+
+
+MAX_MODEL_COPIES = 8
+"""Model copies (aircraft folder + systems) kept by a process; the oldest is removed beyond."""
+
+_MODEL_COPIES: dict[str, Path] = {}  # digest of (name, systems, files) -> aircraft root
+_COPIES_PID = os.getpid()  # the process whose copies these are (a forked child removes none)
+
+
+def _model_copy(
+    root: Path, name: str, systems: tuple[str, ...], entries: list[tuple[Path, bool]]
+) -> Path:
+    """The aircraft root to load ``name`` with ``systems`` from: a private temporary copy of
+    ``root/name`` with the systems added (:func:`_with_systems`), made once per content and
+    shared by every aircraft loaded from it, so a fleet of n aircraft writes one copy, not n.
+
+    The folder is read every time (as :func:`check_aircraft_folder` listed it) and the copy is
+    keyed by the sha256 of what was read and of the systems, so an edited model or other
+    systems get a copy of their own: an aircraft loads exactly the bytes it would from a fresh
+    copy (JSBSim reads every file of a model at load time). The copies live in a folder made by
+    :func:`tempfile.mkdtemp` (readable by this user only), at most :data:`MAX_MODEL_COPIES` of
+    them, and are removed when the process exits."""
+    global _COPIES_PID
+    if _COPIES_PID != os.getpid():  # a forked child: its parent's copies are not its own
+        _MODEL_COPIES.clear()
+        _COPIES_PID = os.getpid()
+    files = _read_folder(root / name, entries)
+    key = _digest(name, systems, files=files)
+    where = _MODEL_COPIES.get(key)
+    if where is not None and (where / name / f"{name}.xml").is_file():
+        _MODEL_COPIES[key] = _MODEL_COPIES.pop(key)  # most recently used last
+        return where
+    while len(_MODEL_COPIES) >= MAX_MODEL_COPIES:
+        _remove_copy(next(iter(_MODEL_COPIES)))
+    tmp = Path(tempfile.mkdtemp(prefix="testbed-model-"))
+    try:
+        where = _with_systems(root, name, systems, tmp, files)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if where != tmp:  # not a model: loaded from where it is, no copy kept
+        shutil.rmtree(tmp, ignore_errors=True)
+        return where
+    _MODEL_COPIES[key] = tmp
+    return tmp
+
+
+def _remove_copy(key: str) -> None:
+    where = _MODEL_COPIES.pop(key, None)
+    if where is not None:
+        shutil.rmtree(where, ignore_errors=True)
+
+
+@atexit.register
+def _remove_copies() -> None:
+    if _COPIES_PID == os.getpid():
+        for key in list(_MODEL_COPIES):
+            _remove_copy(key)
+
+
+KNOWN_GOOD_FILE = "known_good.json"
+"""In the shipped ``aircraft/`` folder: the digest of every shipped model that loads in JSBSim
+(:func:`load_digest`) and the JSBSim version it was loaded with, written by
+``python scripts/known_good_aircraft.py`` and checked current by tests/test_startup.py."""
+
+
+def check_loads(name: str, search_dirs: tuple[Path, ...] = ()) -> None:
+    """Raise AircraftError unless ``JSBSimAircraft(name, search_dirs=search_dirs)`` would load
+    (the model exists, its folder passes :func:`check_aircraft_folder`, JSBSim loads it and it
+    has every property this module uses), without importing JSBSim for a shipped model known to.
+
+    A shipped model whose files (and the shared ``Engines/``) have the digest
+    :data:`KNOWN_GOOD_FILE` records for it, under the JSBSim version installed, is known to
+    load: ``testbed validate`` of a shipped scenario reads the files and starts no JSBSim. Any
+    other model (the user's, an edited one, another JSBSim) is loaded in JSBSim. Nothing is
+    written anywhere."""
+    root = find_aircraft(name, tuple(search_dirs)).resolve()
+    if root == aircraft_root().resolve():
+        digest = load_digest(name)
+        known = _known_good()
+        if known.get("jsbsim") == _jsbsim_version() and known.get("models", {}).get(name) == digest:
+            return
+    JSBSimAircraft(name, search_dirs=tuple(search_dirs))
+
+
+def load_digest(name: str) -> str:
+    """sha256 of the shipped model ``name``'s files, the shared ``Engines/`` files and the
+    properties this module reads and writes: what :data:`KNOWN_GOOD_FILE` records per model.
+    AircraftError for a folder :func:`check_aircraft_folder` refuses."""
+    root = aircraft_root()
+    try:
+        files = _read_folder(root / name, check_aircraft_folder(root / name))
+        engines = root / "Engines"
+        shared = _read_folder(engines, check_aircraft_folder(engines)) if engines.is_dir() else []
+    except AircraftError as exc:
+        raise AircraftError(f"aircraft '{name}': {exc}") from None
+    key = _digest("loads", name, WRITTEN, tuple(READ.values()), files=files)
+    return _digest(key, files=shared)
+
+
+def _known_good() -> dict:
+    """:data:`KNOWN_GOOD_FILE` of the shipped folder ({} when missing or unreadable)."""
+    try:
+        data = json.loads((aircraft_root() / KNOWN_GOOD_FILE).read_text())
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def _jsbsim_version() -> str | None:
+    """The installed JSBSim's version, without importing it (None when not installed)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("jsbsim")
+    except PackageNotFoundError:
+        return None
 
 
 def _malfunction_properties(catalog: dict[str, str]) -> dict[str, str]:
@@ -368,7 +520,8 @@ class JSBSimAircraft:
         elements (XML text) to fly with the model, placed ahead of its ``<flight_control>`` (so
         they run before the airframe's own channels read the commands), e.g. the FBWA of
         :func:`testbed.autopilot.fbwa_jsbsim.fbwa_system_xml`. The model's files are not
-        changed: a copy of its folder with the systems added is loaded."""
+        changed: a copy of its folder with the systems added is loaded (one per content, shared
+        by the aircraft of a run: :func:`_model_copy`)."""
         root = find_aircraft(name, tuple(search_dirs)).resolve()  # JSBSim resolves relative
         # paths against its own root directory, not the working directory
         try:
@@ -378,14 +531,16 @@ class JSBSimAircraft:
         self.name = name
         self.dt = dt
         self.origin = origin or Origin()
+        import jsbsim  # here, not at the top: importing this module needs no JSBSim
+
         jsbsim.FGJSBBase().debug_lvl = 0  # silent start: no banner, no load chatter
         fdm = jsbsim.FGFDMExec(None)
         fdm.set_debug_level(0)
         fdm.set_engine_path(str(aircraft_root() / "Engines"))
         fdm.set_systems_path(str(root / name))
         fdm.set_dt(dt)  # before loading: the models size their servo delay lines from dt
-        with native_output() as chatter, tempfile.TemporaryDirectory(prefix="testbed-") as tmp:
-            where = root if not systems else _with_systems(root, name, systems, Path(tmp), entries)
+        where = root if not systems else _model_copy(root, name, tuple(systems), entries)
+        with native_output() as chatter:
             fdm.set_aircraft_path(str(where))
             try:
                 ok = fdm.load_model(name)
@@ -586,6 +741,8 @@ class JSBSimAircraft:
         cannot be used: it marches the motor with a fixed 0.5 s step, which diverges for the
         X8's small propeller inertia (facts 6.4), and it needs a rudder the X8 lacks.
         """
+        from scipy.optimize import least_squares
+
         settle = max(1, round(settle_s / self.dt))  # about 5 throttle-lag time constants
         x0 = np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.5])
         lo = np.array([-0.3, -0.3, -0.5, -1.0, -1.0, 0.0])
