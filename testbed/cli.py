@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -502,6 +503,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
     from testbed.batch.runner import BatchError, closing_table, manifest_of, run_batch
     from testbed.batch.sweep import MAX_SEEDS, expand, load_sweep
 
+    started = time.monotonic()  # the batch's wall time counts the sweep's expansion too
     most = max_workers()
     workers = most // 2 if args.workers is None else args.workers
     if not 1 <= workers <= most:
@@ -546,7 +548,8 @@ def cmd_batch(args: argparse.Namespace) -> int:
             outcome = run_batch(specs, args.out, executor, record=args.record,
                                 retry_failed=args.retry_failed,
                                 progress=not args.quiet and sys.stderr.isatty(), stop=stop,
-                                manifest=manifest, warn=_batch_warning)  # fmt: skip
+                                manifest=manifest, warn=_batch_warning,
+                                started=started)  # fmt: skip
     except BatchError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -560,8 +563,11 @@ def cmd_batch(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(closing_table(outcome.rows))
         recovered = f", {outcome.recovered} recovered" if outcome.recovered else ""
+        share = outcome.loop_share
+        spent = (f"; wall {outcome.wall_time_s:.0f} s, {share:.0%} of {outcome.workers} "
+                 "worker(s)' time in simulation loops" if share is not None else "")  # fmt: skip
         print(f"{outcome.ran} run(s) now, {outcome.skipped} already in the table{recovered}, "
-              f"{outcome.failed} failed; table: {args.out / 'results.parquet'}")  # fmt: skip
+              f"{outcome.failed} failed; table: {args.out / 'results.parquet'}{spent}")  # fmt: skip
     return EXIT_OK if outcome.failed == 0 else EXIT_FAILED
 
 
@@ -651,10 +657,16 @@ def _print_summary(summary: dict, out_dir: Path) -> None:
     if len(s["agents"]) > 20:
         print(f"... and {len(s['agents']) - 20} more agents (see summary.json)")
     f = s["formation"]
+    formed = f.get("formed_at_s")
+    named = f.get("rms_position_error_windows_m") or {}
+    windows = "".join(f", {name} {_fmt(v, '.3f')} m" for name, v in named.items())
+    since = _fmt(f.get("rms_position_error_formed_m"), ".3f")
     print(
-        f"formation: rms |zeta| {_fmt(f['rms_position_error_m'], '.3f')} m, "
-        f"inter-agent rms {_fmt(f['rms_interagent_error_m'], '.3f')} m"
-    )
+        f"formation: rms |zeta| {_fmt(f['rms_position_error_m'], '.3f')} m"
+        + (f" (formed at {formed:.1f} s, from then {since} m{windows})" if formed is not None
+           else f" (never formed{windows})")
+        + f", inter-agent rms {_fmt(f['rms_interagent_error_m'], '.3f')} m"
+    )  # fmt: skip
     print(f"run directory: {out_dir}")
 
 

@@ -7,6 +7,7 @@ table is recovered from its CSV copy)."""
 from __future__ import annotations
 
 import fcntl
+import json
 import os
 import shutil
 import signal
@@ -242,3 +243,23 @@ def test_oversized_batches_are_refused_before_expanding(tmp_path, capsys):
     assert f"must be 1..{max_workers()}" in _one_error(capsys)
     assert time.monotonic() - start < 30
     assert not out.exists()
+
+
+def test_the_closing_line_says_how_much_of_the_time_went_into_simulation_loops(tmp_path, capsys):
+    """The share is the runs' loop wall times over the workers' wall time (issue 17's batch
+    figure), as batch.json's ``sessions`` records it: the printed figure is that one, and the
+    loop time is the sum of the runs' summaries' ``wall_time_s``."""
+    scenario = tmp_path / "uni.yaml"
+    shutil.copy(Path(__file__).parents[1] / "scenarios" / f"{SCENARIO}.yaml", scenario)
+    out = tmp_path / "batch"
+    args = ["batch", str(scenario), "--seeds", "2", "--duration", "2", "--workers", "1", "--out",
+            str(out)]  # fmt: skip
+    assert main(args) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    [session] = json.loads((out / "batch.json").read_text())["sessions"]
+    loops = sum(json.loads(p.read_text())["wall_time_s"] for p in out.glob("runs/*/summary.json"))
+    assert session["loop_time_s"] == pytest.approx(loops, abs=2e-3)
+    share = session["loop_share"]
+    assert share == pytest.approx(session["loop_time_s"] / session["wall_time_s"], abs=1e-3)
+    assert 0.0 < share < 1.0
+    assert last.endswith(f"{share:.0%} of 1 worker(s)' time in simulation loops"), last
