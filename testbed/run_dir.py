@@ -100,12 +100,18 @@ def scenario_data(scenario: Scenario, source: str) -> dict[str, Any]:
     return data
 
 
+# libyaml's safe dumper and loader when PyYAML has them (about 5x faster for scenario.yaml, the
+# same text: checked on every shipped scenario), else the pure-Python ones
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def scenario_yaml(scenario: Scenario, source: str) -> str:
     """``scenario.yaml``: :func:`scenario_data` as YAML in field order (deterministic: the same
     scenario always gives the same text), read back by :func:`testbed.scenario.read_scenario`
     into an equal Scenario."""
-    body = yaml.safe_dump(scenario_data(scenario, source), sort_keys=False,
-                          default_flow_style=None, allow_unicode=True, width=100)  # fmt: skip
+    body = yaml.dump(scenario_data(scenario, source), Dumper=_DUMPER, sort_keys=False,
+                     default_flow_style=None, allow_unicode=True, width=100)  # fmt: skip
     return _SCENARIO_HEADER + body
 
 
@@ -680,7 +686,7 @@ def _json_problem(path: Path) -> str | None:
 
 def _yaml_problem(path: Path) -> str | None:
     try:
-        value = yaml.safe_load(path.read_text(encoding="utf-8"))
+        value = yaml.load(path.read_text(encoding="utf-8"), Loader=_LOADER)  # a safe loader
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         return _one_line(f"not valid YAML ({exc})")
     return None if isinstance(value, dict) else "not a YAML mapping"
