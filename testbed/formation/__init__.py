@@ -1,4 +1,5 @@
-"""The paper's formation law (Heintz & Hoagg), pure numpy, vectorised over agents.
+"""The paper's formation law (Heintz & Hoagg), vectorised over agents: numpy (the reference)
+and one compiled kernel (:mod:`.law_kernel`, numba) that ``FormationLaw.evaluate`` uses by default.
 
 Where is each equation?
 
@@ -11,6 +12,7 @@ Where is each equation?
 (14)       :mod:`.law` ``angular_velocity_control``
 Prop. 1    :mod:`.proposition1` ``check_proposition1``
 graph      :mod:`.graph` ``build_graph`` (undirected, connected, beta_ij = beta_ji > 0)
+(4)-(14)   :mod:`.law_kernel` ``evaluate_kernel``, all at once (``TESTBED_LAW=numpy``: off)
 =========  ==========================================================
 
 This package imports nothing else of the testbed.

@@ -11,10 +11,18 @@ relative to E resolved in B_i.
 
 Gains alpha_i and beta_ij are diagonal m x m matrices stored as their diagonals (the Sec. VI
 generalisation; a scalar gain is the same value on every axis).
+
+Two implementations of :meth:`FormationLaw.evaluate`: the numpy functions of this module, which are
+the reference, and a compiled kernel (:mod:`.law_kernel`, numba) that performs the same operations
+in the same order in one call: about 20 us against 0.7 ms at n = 3 (``scripts/bench_law.py``).
+The kernel is the default; ``TESTBED_LAW=numpy`` in the environment (read at import) or
+``FormationLaw(..., backend="numpy")`` selects the reference. ``tests/test_law_kernel.py`` holds
+the two to agreement at round-off.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +34,10 @@ from testbed.formation.graph import Graph
 from testbed.formation.saturation import rho, rho_prime_apply
 
 Array = NDArray[np.float64]
+
+BACKENDS = ("kernel", "numpy")
+#: the default implementation of :meth:`FormationLaw.evaluate` (``TESTBED_LAW``, else the kernel)
+BACKEND = os.environ.get("TESTBED_LAW", "kernel").strip().lower() or "kernel"
 
 
 @dataclass(frozen=True)
@@ -247,10 +259,22 @@ def angular_velocity_control(
 
 
 class FormationLaw:
-    """Equations (4)-(14) for a fixed graph, offsets and gains, evaluated for all agents at once."""
+    """Equations (4)-(14) for a fixed graph, offsets and gains, evaluated for all agents at once.
 
-    def __init__(self, graph: Graph, d: Array, gains: Gains) -> None:
-        """Args: graph; d (n, m) offsets d_i in B_g (m); gains."""
+    ``backend`` chooses the implementation of :meth:`evaluate`: ``"kernel"`` (compiled,
+    :mod:`.law_kernel`) or ``"numpy"`` (this module's functions, the reference); None takes the
+    module default :data:`BACKEND` (environment variable ``TESTBED_LAW``).
+    """
+
+    def __init__(self, graph: Graph, d: Array, gains: Gains, backend: str | None = None) -> None:
+        """Args: graph; d (n, m) offsets d_i in B_g (m); gains; backend (see the class)."""
+        backend = BACKEND if backend is None else backend
+        if backend not in BACKENDS:
+            raise ValueError(
+                f"unknown formation-law backend {backend!r} (TESTBED_LAW or backend=): "
+                f"choose one of {', '.join(BACKENDS)}"
+            )
+        self.backend = backend
         self.graph = graph
         self.d = np.asarray(d, dtype=float)
         self.gains = gains
@@ -260,11 +284,24 @@ class FormationLaw:
         # Margin used to keep the barrier's arguments strictly inside S_i when a real plant has
         # already left it (the law is undefined there); such samples are flagged, never hidden.
         self._margin = 1e-6 * span
+        self._constants: tuple | None = None  # the kernel's fixed arguments, built on first use
+
+    def __getstate__(self) -> dict:
+        """Pickled and copied without the compiled kernel (rebuilt on the next evaluation)."""
+        return {**self.__dict__, "_constants": None}
 
     def evaluate(
         self, states: AgentStates, nbrs: NeighbourData, leader: LeaderSignals
     ) -> LawOutput:
         """Evaluate (6)-(9), (13), (14) for every agent from their feedback."""
+        if self.backend == "kernel":
+            return self._evaluate_kernel(states, nbrs, leader)
+        return self.evaluate_reference(states, nbrs, leader)
+
+    def evaluate_reference(
+        self, states: AgentStates, nbrs: NeighbourData, leader: LeaderSignals
+    ) -> LawOutput:
+        """:meth:`evaluate` with this module's numpy functions (the reference)."""
         g = self.gains
         x = _edge_offsets(self.graph, self.d, states.q, nbrs.q, leader.R_g)
         p_d, zeta = desired_velocity(self.graph, g, self.d, states, nbrs, leader, x)
@@ -287,6 +324,77 @@ class FormationLaw:
             u=u,
             Omega=Omega,
             b_d=p_d / s_d[:, None],
+            outside_limits=outside,
+            a1_violated=a1_violated,
+        )
+
+    def _kernel_constants(self) -> tuple:
+        """The compiled kernel and its fixed arguments: nu1, nu2, the per-agent constants (gains,
+        clamp limits, offsets: columns ``law_kernel.PER_AGENT``, alpha, d), the directed edges
+        (receiver, neighbour) and their beta."""
+        from testbed.formation.law_kernel import evaluate_kernel  # numba: imported on first use
+
+        g, (n, m) = self.gains, self.d.shape
+        columns = (
+            g.gamma, g.eta, g.s_low, g.s_high, g.f_per_s, g.g_per_s,
+            g.s_low + self._margin, g.s_high - self._margin,
+        )  # fmt: skip
+        per_agent = np.empty((n, len(columns) + 2 * m))
+        for k, value in enumerate(columns):
+            per_agent[:, k] = value
+        per_agent[:, len(columns) : len(columns) + m] = g.alpha
+        per_agent[:, len(columns) + m :] = self.d
+        graph = self.graph
+        edges = np.ascontiguousarray(np.stack([graph.receiver, graph.neighbour], axis=1))
+        beta = np.empty((len(graph.receiver), m))
+        beta[:] = graph.beta_directed
+        self._constants = (
+            evaluate_kernel,
+            (float(g.nu1), float(g.nu2), per_agent, edges.astype(np.int64), beta),
+        )
+        return self._constants
+
+    def _evaluate_kernel(
+        self, states: AgentStates, nbrs: NeighbourData, leader: LeaderSignals
+    ) -> LawOutput:
+        """:meth:`evaluate` by the compiled kernel, into output arrays allocated afresh every
+        call (the bus and the recorder keep references to them)."""
+        kernel, constants = self._constants or self._kernel_constants()
+        n, m = self.d.shape
+        empty = np.empty
+        out = (
+            empty((n, m)), empty((n, m)), empty((n, m)), empty((n, m)),
+            empty(n), empty(n), empty(n), empty((n, m, m)),
+            empty(n, dtype=np.bool_), empty(n, dtype=np.bool_),
+        )  # fmt: skip
+        inputs = (
+            states.q, states.q_dot, states.s, states.R, states.v, nbrs.q, nbrs.q_dot,
+            leader.q_g, leader.q_g_dot, leader.q_g_ddot, leader.R_g, leader.R_g_dot,
+            leader.R_g_ddot,
+        )  # fmt: skip
+        try:
+            status = kernel(*inputs, *constants, *out)
+        except TypeError:  # not float64 arrays (lists, integers...): convert as the reference does
+            inputs = tuple(np.asarray(a, dtype=float) for a in inputs)
+            status = kernel(*inputs, *constants, *out)
+        if status:
+            from testbed.formation.law_kernel import ARGUMENTS
+
+            k = status - 1
+            raise ValueError(
+                f"formation law: {ARGUMENTS[k]} has shape {np.shape(inputs[k])} "
+                f"for n = {n} agents, m = {m}, {len(self.graph.receiver)} directed edges"
+            )
+        zeta, p_d, p_d_dot, b_d, s_d, s_d_dot, u, Omega, outside, a1_violated = out
+        return LawOutput(
+            zeta=zeta,
+            p_d=p_d,
+            s_d=s_d,
+            p_d_dot=p_d_dot,
+            s_d_dot=s_d_dot,
+            u=u,
+            Omega=Omega,
+            b_d=b_d,
             outside_limits=outside,
             a1_violated=a1_violated,
         )
