@@ -25,6 +25,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from pymavlink.generator import mavcrc
 
 MAGIC_V2 = 0xFD
+_MAGIC = bytes((MAGIC_V2,))
 HEADER_LEN = 10  # magic .. message id
 CRC_LEN = 2
 FLAG_SIGNED = 0x01  # incompat flag: a 13-byte signature follows the CRC
@@ -38,6 +39,10 @@ else:  # pragma: no cover - pymavlink's own fallback
         acc.crc = crc
         acc.accumulate(data)
         return acc.crc
+
+
+_HEAD = struct.Struct("<6B")  # payload length, incompat and compat flags, seq, system, component
+_CRC = struct.Struct("<H")
 
 
 class FrameError(ValueError):
@@ -67,11 +72,14 @@ class MessageLayout:
     def pack(self, seq: int, system: int, component: int, values: tuple | list) -> bytes:
         """One frame. ``values`` in wire order; fields left off at the end (the extensions)
         are 0. Ints must fit their fields (struct.error otherwise), floats go as float32."""
-        payload = self._struct.pack(*values, *self._zeros[len(values) :])
+        if len(values) < len(self._zeros):
+            payload = self._struct.pack(*values, *self._zeros[len(values) :])
+        else:
+            payload = self._struct.pack(*values)
         payload = payload.rstrip(b"\0") or b"\0"
-        head = bytes((MAGIC_V2, len(payload), 0, 0, seq, system, component)) + self._id
-        body = head + payload
-        return body + _crc16(body[1:] + self._extra, 0xFFFF).to_bytes(2, "little")
+        # everything after the magic, which the CRC covers (then CRC_EXTRA)
+        body = _HEAD.pack(len(payload), 0, 0, seq, system, component) + self._id + payload
+        return _MAGIC + body + _CRC.pack(_crc16(self._extra, _crc16(body, 0xFFFF)))
 
     def unpack(self, payload: bytes) -> tuple:
         """Field values (wire order) of a frame's payload: zero-padded to the full length,
@@ -101,7 +109,7 @@ def parse(frame: bytes, layouts: dict[int, MessageLayout]) -> tuple[MessageLayou
         raise FrameError(f"unexpected message id {msg_id}")
     end = HEADER_LEN + plen
     crc = frame[end] | frame[end + 1] << 8
-    if _crc16(bytes(frame[1:end]) + layout._extra, 0xFFFF) != crc:
+    if _crc16(layout._extra, _crc16(memoryview(frame)[1:end], 0xFFFF)) != crc:
         raise FrameError(f"bad CRC in message id {msg_id}")
     return layout, frame[4], frame[5], frame[6], layout.unpack(bytes(frame[HEADER_LEN:end]))
 
@@ -109,3 +117,39 @@ def parse(frame: bytes, layouts: dict[int, MessageLayout]) -> tuple[MessageLayou
 RC_CHANNELS_OVERRIDE = MessageLayout(mavlink2.MAVLink_rc_channels_override_message)
 GLOBAL_POSITION_INT = MessageLayout(mavlink2.MAVLink_global_position_int_message)
 ATTITUDE = MessageLayout(mavlink2.MAVLink_attitude_message)
+
+
+def parse_pair(
+    data: bytes, first: MessageLayout, second: MessageLayout
+) -> tuple[int, tuple, int, tuple] | None:
+    """(system, values) of each of exactly two whole frames back to back in ``data``, a
+    ``first`` then a ``second`` message; None for anything else. The same checks as
+    :func:`parse` of each (unsigned MAVLink 2, a payload of at least one byte, the length, the
+    message id, the CRC), in one pass without cutting ``data`` into frames."""
+    size = len(data)
+    if size < 2 * (HEADER_LEN + CRC_LEN + 1) or data[0] != MAGIC_V2 or data[2] & FLAG_SIGNED:
+        return None
+    end1 = HEADER_LEN + data[1]
+    start2 = end1 + CRC_LEN
+    if data[1] == 0 or start2 + HEADER_LEN + CRC_LEN + 1 > size or data[start2] != MAGIC_V2:
+        return None
+    end2 = start2 + HEADER_LEN + data[start2 + 1]
+    if data[start2 + 1] == 0 or data[start2 + 2] & FLAG_SIGNED or end2 + CRC_LEN != size:
+        return None
+    if (data[7] | data[8] << 8 | data[9] << 16) != first.msg_id or (
+        data[start2 + 7] | data[start2 + 8] << 8 | data[start2 + 9] << 16
+    ) != second.msg_id:
+        return None
+    view = memoryview(data)
+    if _crc16(first._extra, _crc16(view[1:end1], 0xFFFF)) != data[end1] | data[end1 + 1] << 8:
+        return None
+    if _crc16(second._extra, _crc16(view[start2 + 1 : end2], 0xFFFF)) != (
+        data[end2] | data[end2 + 1] << 8
+    ):
+        return None
+    return (
+        data[5],
+        first.unpack(bytes(data[HEADER_LEN:end1])),
+        data[start2 + 5],
+        second.unpack(bytes(data[start2 + HEADER_LEN : end2])),
+    )

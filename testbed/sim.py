@@ -87,20 +87,85 @@ class RunResult:
     stopped_by: str | None = None  # the block (or "plant") whose status ended the run
 
 
-def all_finite(value: Any) -> bool:
-    """True when every number in ``value`` is finite: float arrays and numbers, and tuples,
-    lists, dicts and dataclasses of them, recursively (anything else, e.g. bytes, passes)."""
-    if isinstance(value, np.ndarray):
+def _gather(value: Any, arrays: list[np.ndarray]) -> bool:
+    """Append the float and complex arrays in ``value`` (recursively, as :func:`all_finite`
+    walks it) to ``arrays``; False as soon as a float number in it is not finite."""
+    cls = type(value)
+    if cls is np.ndarray:  # the common cases first, by exact type
+        if value.dtype.kind in "fc":
+            arrays.append(value)
+        return True
+    if cls is float:
+        return math.isfinite(value)
+    if cls in _LEAVES:
+        return True
+    fields = _FIELDS.get(cls)
+    if fields is not None:  # a dataclass seen before
+        for name in fields:
+            if not _gather(getattr(value, name), arrays):
+                return False
+        return True
+    if cls is tuple or cls is list:
+        for v in value:
+            if not _gather(v, arrays):
+                return False
+        return True
+    if isinstance(value, np.ndarray):  # a subclass (masked, matrix): tested as it defines
         return value.dtype.kind not in "fc" or bool(np.isfinite(value).all())
     if isinstance(value, float):
         return math.isfinite(value)
     if isinstance(value, tuple | list):
-        return all(all_finite(v) for v in value)
+        return all(_gather(v, arrays) for v in value)
     if isinstance(value, dict):
-        return all(all_finite(v) for v in value.values())
+        return all(_gather(v, arrays) for v in value.values())
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return all(all_finite(getattr(value, f.name)) for f in dataclasses.fields(value))
+        _FIELDS[cls] = tuple(f.name for f in dataclasses.fields(value))
+        return _gather(value, arrays)
     return True
+
+
+_FIELDS: dict[type, tuple[str, ...]] = {}
+"""The field names of each dataclass :func:`_gather` has met."""
+_LEAVES = frozenset((bytes, bytearray, str, int, bool, type(None)))
+"""Types that hold no float (checked by exact type: a subclass takes the general path)."""
+
+
+def _arrays_finite(arrays: list[np.ndarray]) -> bool:
+    """True when every element of every array is finite: one ``isfinite`` over all of them
+    (raises no floating-point warning, unlike a sum that would overflow or meet inf - inf)."""
+    if not arrays:
+        return True
+    flat = arrays[0] if len(arrays) == 1 else np.concatenate([a.ravel() for a in arrays])
+    return np.count_nonzero(np.isfinite(flat)) == flat.size
+
+
+def all_finite(value: Any) -> bool:
+    """True when every number in ``value`` is finite: float arrays and numbers, and tuples,
+    lists, dicts and dataclasses of them, recursively (anything else, e.g. bytes, passes)."""
+    arrays: list[np.ndarray] = []
+    return _gather(value, arrays) and _arrays_finite(arrays)
+
+
+def checked_finite(bus: Bus, keys: tuple[str, ...]) -> bool:
+    """:func:`all_finite` of every entry ``keys`` of the bus (a missing entry passes): the loop's
+    check of a block's ``checked`` outputs, all its arrays tested together."""
+    arrays: list[np.ndarray] = []
+    append = arrays.append
+    for k in keys:
+        value = bus.get(k)
+        fields = _FIELDS.get(type(value))
+        if fields is None:
+            if not _gather(value, arrays):
+                return False
+            continue
+        for name in fields:  # a dataclass seen before (most outputs): its arrays, inline
+            field_value = getattr(value, name)
+            if type(field_value) is np.ndarray:
+                if field_value.dtype.kind in "fc":
+                    append(field_value)
+            elif not _gather(field_value, arrays):
+                return False
+    return _arrays_finite(arrays)
 
 
 def nan_like(value: Any) -> Any:
@@ -239,8 +304,8 @@ class Simulation:
         each plant advance with the number of ticks just simulated."""
         counts = {b.name: 0 for b in self.blocks}
         bus, plant, blocks = self.bus, self.plant, self.blocks
-        periods = [b.period_ticks for b in blocks]
-        outputs = [tuple(getattr(b, "checked", ())) for b in blocks]
+        schedule = [(b, b.name, b.period_ticks, tuple(getattr(b, "checked", ()))) for b in blocks]
+        periods = sorted(set(b.period_ticks for b in blocks))  # the next tick any block fires
         status = "completed"
         stopped_by: str | None = None
         tick = 0
@@ -250,14 +315,14 @@ class Simulation:
             if stop is not None:
                 stopped_by = "plant"
             else:
-                for b, keys in zip(blocks, outputs, strict=True):
-                    if tick % b.period_ticks == 0:
-                        counts[b.name] += 1
+                for b, name, period, keys in schedule:
+                    if tick % period == 0:
+                        counts[name] += 1
                         stop = b.step(tick, t, bus)
-                        if stop is None and keys and not all(all_finite(bus.get(k)) for k in keys):
+                        if stop is None and keys and not checked_finite(bus, keys):
                             stop = "diverged"
                         if stop is not None:
-                            stopped_by = b.name
+                            stopped_by = name
                             break
             if stop is not None:
                 status = stop

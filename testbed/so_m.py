@@ -6,6 +6,10 @@ Taylor series truncated below rounding error. (scipy.linalg.expm gives the same 
 LAPACK Pade solve was measured at 5 ms per call on a loaded 2-core machine, against ~0.1 ms for
 this pure-numpy form; the plant calls it every control update.) The result is orthogonal to
 rounding error, so products of exponentials stay on SO(m).
+
+``velocity_frames`` runs in a compiled kernel (:func:`testbed.loop_kernels.
+velocity_frames_kernel`, the same bits) unless ``TESTBED_KERNELS=numpy``
+(:data:`testbed.arrays.KERNELS`); :func:`velocity_frames_reference` is the numpy reference.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from testbed.arrays import clamp, row_norms
+from testbed.arrays import KERNELS, clamp, row_norms
 
 Array = NDArray[np.float64]
 
@@ -117,6 +121,37 @@ def rotation_taking_e1_to(c: Array) -> Array:
 def velocity_frames(velocity: Array) -> Array:
     """R (n, 3, 3) with R e1 along each velocity (NED) and zero roll: yaw psi, then pitch theta
     (the 3-2-1 convention of Sec. VI for R_g and for an aircraft's unicycle attitude R_i)."""
+    velocity = np.asarray(velocity, dtype=float)
+    if _KERNEL is None or velocity.ndim != 2 or velocity.shape[1] != 3:
+        return velocity_frames_reference(velocity)
+    return velocity_frames_and_speeds(velocity)[0]
+
+
+def velocity_frames_and_speeds(velocity: Array) -> tuple[Array, Array]:
+    """(:func:`velocity_frames`, ``row_norms``) of (n, 3) velocities, in one pass."""
+    velocity = np.asarray(velocity, dtype=float)
+    if _KERNEL is None or velocity.ndim != 2 or velocity.shape[1] != 3:
+        return velocity_frames_reference(velocity), row_norms(velocity)
+    kernel = _KERNEL[0] or _load_kernel()
+    n = len(velocity)
+    R, speed = np.empty((n, 3, 3)), np.empty(n)
+    kernel(velocity, R, speed)
+    return R, speed
+
+
+def _load_kernel():
+    from testbed.loop_kernels import velocity_frames_kernel  # numba: imported on first use
+
+    _KERNEL[0] = velocity_frames_kernel
+    return velocity_frames_kernel
+
+
+_KERNEL: list | None = [None] if KERNELS == "kernel" else None
+"""[the compiled velocity-frames kernel, once loaded], or None for the numpy reference."""
+
+
+def velocity_frames_reference(velocity: Array) -> Array:
+    """:func:`velocity_frames` in numpy (the reference)."""
     velocity = np.asarray(velocity, dtype=float)
     psi = np.arctan2(velocity[:, 1], velocity[:, 0])
     speed = row_norms(velocity)

@@ -23,12 +23,13 @@ Angles in rad, speeds in m/s, throttle as a fraction 0..1.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from testbed.arrays import clamp, row_norms
+from testbed.arrays import clamp, row_norms, use_kernels
 from testbed.autopilot.fbwa import FBWAParams, pitch_pwm, roll_pwm, throttle_pwm
 from testbed.autopilot.pid import PID, PIDGains
 from testbed.autopilot.rc_override import RcOverrideEncoder
@@ -139,16 +140,96 @@ class MiddleLoop:
         params: MiddleLoopParams | None = None,
         fbwa: FBWAParams | None = None,
         target_systems: list[int] | None = None,
+        kernels: str | None = None,
     ) -> None:
+        """``kernels``: ``"kernel"`` (the compiled :func:`~testbed.loop_kernels.
+        middle_loop_kernel`) or ``"numpy"`` (:meth:`step_reference`) for :meth:`step`; None
+        takes :data:`testbed.arrays.KERNELS`. Both give the same bits."""
         self.p = params or MiddleLoopParams()
         self.fbwa = fbwa or FBWAParams()
+        self.n = n
         self.pitch = PID(n, self.p.pitch, dt)
         self.roll = CourseLoop(n, self.p.roll, dt)
         self.throttle = PID(n, self.p.throttle, dt)
         systems = target_systems or list(range(1, n + 1))
         self.encoders = [RcOverrideEncoder(target_system=s) for s in systems]
+        self.kernel = use_kernels(kernels)
+        self._compiled: tuple | None = None  # the kernel and its fixed arguments
+        if self.kernel:  # loaded (or compiled, once) now: not inside the first control period
+            self._kernel_constants()
+
+    def _kernel_constants(self) -> tuple:
+        """The kernel, the PID states it advances (with views that the PIDs hold), the gains
+        and the constants (``loop_kernels.MIDDLE_LOOP_CONSTANTS``)."""
+        from testbed.loop_kernels import middle_loop_kernel  # numba: imported here
+
+        p, f = self.p, self.fbwa
+        pids = (self.pitch, self.roll.pid, self.throttle)
+        gains = np.array([[pid.g.kp, pid.g.ki, pid.g.kd, pid.g.lo, pid.g.hi, pid.dt, pid.alpha_d]
+                          for pid in pids], dtype=float)  # fmt: skip
+        constants = np.array([
+            G, p.TRIM_THROTTLE, p.TRIM_ARSPD_CM / 100.0, p.T1, p.TECS_RLL2THR, f.AIRSPEED_MIN,
+            f.AIRSPEED_MAX, f.RC_MIN_US, f.RC_TRIM_US, f.RC_MAX_US, f.ROLL_LIMIT_DEG,
+            f.PTCH_LIM_MIN_DEG, f.PTCH_LIM_MAX_DEG,
+        ], dtype=float)  # fmt: skip
+        state = np.zeros((3, 4, self.n))
+        views = [(state[k, 0], state[k, 1], state[k, 2]) for k in range(3)]
+        self._compiled = (middle_loop_kernel, pids, state, views, gains, constants)
+        return self._compiled
 
     def step(
+        self,
+        p_d: Array,
+        p_d_dot: Array,
+        s_d: Array,
+        u: Array,
+        velocity: Array,
+        airspeed: Array,
+        phi_hat: Array,
+        theta_hat: Array,
+    ) -> MiddleLoopOutput:
+        """One control period (arguments: :meth:`step_reference`)."""
+        if not self.kernel:
+            return self.step_reference(p_d, p_d_dot, s_d, u, velocity, airspeed, phi_hat,
+                                       theta_hat)  # fmt: skip
+        kernel, pids, state, views, gains, constants = self._compiled or self._kernel_constants()
+        for k, pid in enumerate(pids):  # take over what the PIDs hold (reset, or numpy steps)
+            integral, deriv, prev = views[k]
+            if pid.integral is not integral:
+                integral[:] = pid.integral
+            if pid.deriv is not deriv:
+                deriv[:] = pid.deriv
+            if pid.prev_error is None:
+                state[k, 3, 0:1] = 0.0
+            else:
+                if pid.prev_error is not prev:
+                    prev[:] = pid.prev_error
+                state[k, 3, 0:1] = 1.0
+        n = self.n
+        targets = np.empty((4, n))
+        pwm = np.empty((n, 3))
+        inputs = (p_d, p_d_dot, s_d, u, velocity, airspeed, phi_hat, theta_hat)
+        try:
+            status = kernel(*inputs, state, gains, constants, targets, pwm)
+        except TypeError:  # not float64 arrays: convert as the reference does
+            inputs = tuple(np.asarray(a, dtype=float) for a in inputs)
+            status = kernel(*inputs, state, gains, constants, targets, pwm)
+        if status < 0:
+            raise ValueError(
+                f"middle loop: inputs of shapes {[np.shape(a) for a in inputs]} for n = {n}"
+            )
+        for k, pid in enumerate(pids):
+            pid.integral, pid.deriv, pid.prev_error = views[k]
+        roll_cmd, pitch_cmd, thr_cmd, u2 = targets
+        rows = pwm.tolist()
+        if status == 0:  # every PWM finite
+            frames = [e.encode(*row) for e, row in zip(self.encoders, rows, strict=True)]
+        else:  # as rc_frames: no frame for a row that is not finite
+            frames = [e.encode(*row) if all(map(math.isfinite, row)) else None
+                      for e, row in zip(self.encoders, rows, strict=True)]  # fmt: skip
+        return MiddleLoopOutput(roll_cmd, pitch_cmd, thr_cmd, pwm, frames, u2)
+
+    def step_reference(
         self,
         p_d: Array,
         p_d_dot: Array,

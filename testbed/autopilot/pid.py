@@ -7,6 +7,10 @@ error would drive it further into saturation (integrating in the other direction
 derivative is a backward-Euler difference of the error through a first-order low-pass filter of
 time constant ``tau_d`` (s). Vectorised over any number of independent loops (arrays of shape
 (n,)); ``dt`` is the controller period (s). Units follow the loop (e.g. rad in, rad out).
+
+For a few loops (n <= :data:`SCALAR_LOOPS`, e.g. the leader's speed loop) and plain inputs,
+:meth:`PID.step` does the same arithmetic in Python floats: the same IEEE operations in the same
+order, so the same bits, without a dozen numpy calls of 1-3 us each on one-element arrays.
 """
 
 from __future__ import annotations
@@ -17,6 +21,31 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 Array = NDArray[np.float64]
+
+SCALAR_LOOPS = 4
+"""Up to this many loops, :meth:`PID.step` computes in Python floats (same results)."""
+
+
+def _scalars(value: object, n: int) -> list[float] | None:
+    """``value`` as n Python floats when it is a number or a float64 array of shape (n,) or
+    (1,) (what the numpy path would broadcast to (n,)), else None."""
+    if isinstance(value, float | int) and not isinstance(value, bool):
+        return [float(value)] * n
+    if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.ndim == 1:
+        if len(value) == n:
+            return value.tolist()
+        if len(value) == 1:
+            return value.tolist() * n
+    return None
+
+
+def _clamp(x: float, lo: float, hi: float) -> float:
+    """``np.minimum(np.maximum(x, lo), hi)`` of floats: NaN stays NaN, and on a tie numpy
+    returns its second argument (the limit)."""
+    if x != x:
+        return x
+    x = x if x > lo else lo
+    return x if x < hi else hi
 
 
 @dataclass(frozen=True)
@@ -52,6 +81,40 @@ class PID:
 
     def step(self, error: ArrayLike, feedforward: ArrayLike = 0.0) -> Array:
         """One controller period: error = reference - measurement; returns the clamped output."""
+        n = len(self.integral)
+        if n <= SCALAR_LOOPS:
+            errors, ffs = _scalars(error, n), _scalars(feedforward, n)
+            if errors is not None and ffs is not None:
+                return self._step_scalars(errors, ffs)
+        return self.step_reference(error, feedforward)
+
+    def _step_scalars(self, errors: list[float], ffs: list[float]) -> Array:
+        """:meth:`step_reference` in Python floats, the same operations in the same order."""
+        g = self.g
+        kp, ki, kd, lo, hi, dt = float(g.kp), float(g.ki), float(g.kd), g.lo, g.hi, self.dt
+        lo, hi = float(lo), float(hi)
+        integral, deriv = self.integral.tolist(), self.deriv.tolist()
+        prev = None if self.prev_error is None else self.prev_error.tolist()
+        out = []
+        for k, e in enumerate(errors):
+            if prev is not None:
+                raw = (e - prev[k]) / dt
+                deriv[k] = deriv[k] + self.alpha_d * (raw - deriv[k])
+            base = ffs[k] + kp * e + kd * deriv[k]
+            trial = integral[k] + ki * e * dt
+            unclamped = base + trial
+            held = (unclamped > hi and ki * e > 0) or (unclamped < lo and ki * e < 0)
+            if not held:
+                integral[k] = trial
+            out.append(_clamp(base + integral[k], lo, hi))
+        if prev is not None:
+            self.deriv = np.array(deriv)
+        self.prev_error = np.array(errors)
+        self.integral = np.array(integral)
+        return np.array(out)
+
+    def step_reference(self, error: ArrayLike, feedforward: ArrayLike = 0.0) -> Array:
+        """:meth:`step` with numpy arrays (the reference; any broadcastable inputs)."""
         g = self.g
         e = np.asarray(error, dtype=float) * np.ones_like(self.integral)
         if self.prev_error is not None:

@@ -30,13 +30,14 @@ lost or in flight). The GNSS receivers and the network are models shared by the 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from testbed import bus as keys
-from testbed.arrays import row_norms
+from testbed.arrays import row_norms, use_kernels
 from testbed.environment.network import NeighbourTable, Network, StateSample
 from testbed.environment.sensors import AirspeedSensor, GpsReceiver, StateEstimator
 from testbed.formation import AgentStates, Graph, LeaderSignals, NeighbourData
@@ -44,14 +45,25 @@ from testbed.leaders import VirtualLeader
 from testbed.leaders.estimator import LeaderEstimatorBank
 from testbed.metrics import rms
 from testbed.sim import Bus, Report
-from testbed.so_m import velocity_frames
+from testbed.so_m import velocity_frames, velocity_frames_and_speeds
 
 Array = NDArray[np.float64]
 
 
 def isa_density(altitude_m: Array) -> Array:
     """ISA troposphere air density (kg/m^3) at geometric altitude (m ASL); standard day."""
-    return 1.225 * np.power(1.0 - 2.25577e-5 * np.asarray(altitude_m, dtype=float), 4.25588)
+    h = np.asarray(altitude_m, dtype=float)
+    if h.ndim == 1 and len(h) <= _SCALAR_NODES:  # a few aircraft: the same in Python floats
+        bases = [1.0 - 2.25577e-5 * a for a in h.tolist()]
+        if all(b > 0.0 for b in bases):  # (numpy's power of a negative base is NaN, Python's
+            # complex: that case, 44 km up, takes numpy)
+            return np.array([1.225 * b**4.25588 for b in bases])
+    return 1.225 * np.power(1.0 - 2.25577e-5 * h, 4.25588)
+
+
+_SCALAR_NODES = 8
+"""Up to this many nodes, :func:`isa_density` computes in Python floats (``x ** y`` and numpy's
+``power`` are both the C library's ``pow``: the same bits)."""
 
 
 class NodeTruth:
@@ -73,6 +85,12 @@ class NodeTruth:
     def read(self, t: float, bus: Bus) -> tuple[Array, Array, Array]:
         """(positions (N, 3) m, velocities (N, 3) m/s, euler (N, 3) rad) of all N = n + 1 nodes."""
         n = self.n
+        if self.leader is None and self.key == keys.AIRCRAFT:  # every node an aircraft: copies
+            st = bus[keys.AIRCRAFT]
+            k = n + 1
+            return (np.array(st.position_m[:k], dtype=float),
+                    np.array(st.velocity_mps[:k], dtype=float),
+                    np.array(st.euler_rad[:k], dtype=float))  # fmt: skip
         pos, vel, euler = np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.zeros((n + 1, 3))
         if self.key == keys.AIRCRAFT:
             st = bus[keys.AIRCRAFT]
@@ -104,7 +122,10 @@ class StateSource:
 
     Formation control engages in flight, so until a node's first fix arrives (one GNSS latency
     after t = 0) its estimate is its true state, as an EKF initialised before engagement would
-    give. Computed once per tick and shared by the blocks that fire on it."""
+    give. Computed once per tick and shared by the blocks that fire on it.
+
+    The INS estimate runs in a compiled kernel (:func:`testbed.loop_kernels.ins_kernel`, the
+    same bits) unless ``kernels="numpy"`` (default :data:`testbed.arrays.KERNELS`)."""
 
     def __init__(
         self,
@@ -112,7 +133,14 @@ class StateSource:
         receiver: GpsReceiver | None,
         gps: GpsBlock | None = None,
         ins: bool = True,
+        kernels: str | None = None,
     ) -> None:
+        self.kernel = use_kernels(kernels)
+        self._kernel = None  # the compiled INS estimate
+        if self.kernel:  # loaded (or compiled, once) now: not inside the first control period
+            from testbed.loop_kernels import ins_kernel  # numba: imported here
+
+            self._kernel = ins_kernel
         self.truth = truth
         self.receiver = receiver
         self.gps = gps
@@ -150,18 +178,23 @@ class StateSource:
         position error growing by the fix's velocity error times the fix's age: dead reckoning
         from the last fix with ideal inertial sensors. In a GNSS outage the age grows and the
         estimate drifts at the last fix's velocity error."""
-        est_pos, est_vel = pos.copy(), vel.copy()
         valid = fix.valid
         t_fix = fix.t_fix_s
         new = valid & (t_fix != self._err_t)
         if new.any():  # new fixes: their errors against the truth at their epochs (one epoch
-            # for all nodes but after an outage or at the start)
-            for epoch in np.unique(t_fix[new]).tolist():
+            # for all nodes but after an outage or at the start), in ascending order
+            for epoch in sorted(set(t_fix[new].tolist())):
                 rows = new & (t_fix == epoch)
                 at_pos, at_vel = self.gps.history[round(epoch * self.gps.physics_hz)]
                 self._err_pos[rows] = fix.position[rows] - at_pos[rows]
                 self._err_vel[rows] = fix.velocity[rows] - at_vel[rows]
             self._err_t[new] = t_fix[new]
+        if self.kernel:
+            est_pos, est_vel = np.empty(pos.shape), np.empty(vel.shape)
+            args = (pos, vel, t, t_fix, valid, self._err_pos, self._err_vel, est_pos, est_vel)
+            if self._kernel(*args) == 0:
+                return est_pos, est_vel
+        est_pos, est_vel = pos.copy(), vel.copy()
         if valid.all():
             est_pos += self._err_pos + self._err_vel * (t - t_fix)[:, None]
             est_vel += self._err_vel
@@ -244,15 +277,15 @@ class BroadcastBlock:
         est_pos, est_vel, euler, true_pos, _ = self.source.at(tick, t, bus)
         radio = self.radio
         positions = true_pos if radio.needs_positions else None
-        ok = (np.isfinite(est_pos).all(axis=1) & np.isfinite(est_vel).all(axis=1)).tolist()
         pos_l, vel_l, euler_l = est_pos.tolist(), est_vel.tolist(), euler.tolist()
-        encode = radio.codec.encode_fields
-        for k in range(len(pos_l)):
-            if not ok[k]:
+        encode, send, sent = radio.codec.encode_fields, radio.network.send, radio.broadcasts
+        isfinite = math.isfinite
+        for k, (p, v) in enumerate(zip(pos_l, vel_l, strict=True)):
+            if not (isfinite(p[0]) and isfinite(p[1]) and isfinite(p[2]) and isfinite(v[0])
+                    and isfinite(v[1]) and isfinite(v[2])):  # fmt: skip
                 continue  # no estimate: nothing to broadcast
-            payload = encode(k + 1, t, pos_l[k], vel_l[k], euler_l[k])
-            radio.network.send(tick, k, payload, positions)
-            radio.broadcasts[k] += 1
+            send(tick, k, encode(k + 1, t, p, v, euler_l[k]), positions)
+            sent[k] += 1
         return None
 
 
@@ -347,7 +380,12 @@ class EnvironmentSensingBlock:
         leader_stale: str = "hold",
         leader_stale_after_s: float = 0.5,
         leader_decay_s: float = 2.5,
+        kernels: str | None = None,
     ) -> None:
+        self.kernel = use_kernels(kernels)
+        self._kernels: tuple | None = None  # (leader, scatter-max, difference norms)
+        if self.kernel:  # loaded (or compiled, once) now: not inside the first control period
+            self._load_kernels()
         self.graph = graph
         self.d = d
         self.radio = radio
@@ -379,8 +417,8 @@ class EnvironmentSensingBlock:
         self._columns: dict[str, Array] = {}
         n = graph.n
         self.n = n
-        self.table = NeighbourTable(n, n + 1)
-        self.leader_bank = LeaderEstimatorBank(n, control_period_s, estimator_tau_s)
+        self.table = NeighbourTable(n, n + 1, kernels=kernels)
+        self.leader_bank = LeaderEstimatorBank(n, control_period_s, estimator_tau_s, kernels)
         self._leader_t = np.full(n, -np.inf)  # send time of the last leader sample used
         self.received = np.zeros(n + 1, dtype=np.int64)  # packets delivered per receiving node
         # which senders each follower hears (its graph neighbours and the leader), to count the
@@ -389,21 +427,26 @@ class EnvironmentSensingBlock:
         for sender, receiver in radio.network.links:
             if receiver < n:
                 self._hears[receiver, sender] = 1.0
+        # the same, as lists of senders (the packet counts are whole numbers: any order of
+        # summation gives the matrix product's value)
+        self._heard = [np.flatnonzero(row).tolist() for row in self._hears]
+        self._edge_receiver = np.ascontiguousarray(graph.receiver, dtype=np.int64)
         self.edge_age = np.zeros(len(graph.receiver))  # age of the newest data per directed edge
         self.leader_age = np.full(n, np.inf)
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
         radio, n = self.radio, self.n
+        received, update, decode = self.received, self.table.update, radio.decode
         for receiver, _sender, payload in radio.network.deliver(tick):
-            self.received[receiver] += 1
-            for sample in radio.decode(payload):
-                self.table.update(receiver, sample, t)
+            received[receiver] += 1
+            for sample in decode(payload):
+                update(receiver, sample, t)
         est_pos, est_vel, _, true_pos, _ = self.source.at(tick, t, bus)
         q, q_dot = est_pos[:n], est_vel[:n]
-        s = row_norms(q_dot)
         if self.use_velocity_frames:  # aircraft: course angles from the velocity (Sec. VI)
-            R = velocity_frames(q_dot)
+            R, s = velocity_frames_and_speeds(q_dot)
         else:  # unicycle: its attitude is known (an AHRS); only position and velocity are sensed
+            s = row_norms(q_dot)
             R = bus[keys.AGENTS].R
         agents = bus.get(keys.AGENTS)
         v = agents.v if agents is not None else np.tile(np.eye(3)[0], (n, 1))
@@ -425,13 +468,31 @@ class EnvironmentSensingBlock:
         extra = bus[keys.columns(self.name)] = self._columns
         extra["leader_age_s"] = self.leader_age.copy()
         extra["packets_received"] = self.received[:n].astype(float)
-        extra["packets_sent_to"] = self._hears @ self.radio.broadcasts
+        sent = self.radio.broadcasts.tolist()
+        extra["packets_sent_to"] = np.array([float(sum([sent[j] for j in senders]))
+                                             for senders in self._heard])  # fmt: skip
+        if self.kernel:
+            _, scatter_max, difference_norms = self._kernels or self._load_kernels()
+            if len(self.edge_age):  # the stalest neighbour data each follower holds (inf: never)
+                oldest = np.zeros(n)
+                scatter_max(oldest, self._edge_receiver, self.edge_age)
+                extra["neighbour_age_max_s"] = oldest
+            error = np.empty(n)
+            difference_norms(q, true_pos[:n], error)
+            extra["estimate_error_m"] = error
+            return None
         if len(self.edge_age):  # the stalest neighbour data each follower holds (inf: never heard)
             oldest = np.zeros(n)
             np.maximum.at(oldest, self.graph.receiver, self.edge_age)
             extra["neighbour_age_max_s"] = oldest
         extra["estimate_error_m"] = row_norms(q - true_pos[:n])
         return None
+
+    def _load_kernels(self) -> tuple:
+        from testbed import loop_kernels as lk  # numba: imported here, not at module import
+
+        self._kernels = (lk.leader_kernel, lk.scatter_max_kernel, lk.difference_norms_kernel)
+        return self._kernels
 
     def report(self, record) -> Report:
         """The summary's packet counts, delays and ages, and estimate errors: per agent
@@ -472,8 +533,34 @@ class EnvironmentSensingBlock:
         return Report("network", network, agents)
 
     def _leader(self, t: float, own: AgentStates) -> LeaderSignals:
+        """Each follower's estimate of the leader's signals (its bank row fed the leader packets
+        it received); the compiled kernel unless ``kernels="numpy"`` (:meth:`_leader_reference`,
+        the same bits)."""
+        if not self.kernel:
+            return self._leader_reference(t, own)
         n, bank = self.n, self.leader_bank
-        snap = self.table.snapshot(np.arange(n), np.full(n, n), t)
+        kernel = (self._kernels or self._load_kernels())[0]
+        t_send, pos, vel = self.table.column(n)
+        snap_age, age = np.empty(n), np.empty(n)
+        vectors, frames = np.empty((3, n, 3)), np.empty((3, n, 3, 3))
+        stale_after = math.inf if self.leader_stale == "hold" else self.leader_stale_after_s
+        flags = kernel(
+            t_send, pos, vel, self._leader_t, t, self.physics_hz, bool(self.extrapolate),
+            stale_after, bank.T, bank.a, bank.tau, *bank.state(), snap_age, age, vectors, frames,
+            np.empty((n, 3, 3)),
+        )  # fmt: skip
+        if flags < 0:
+            raise RuntimeError(f"leader estimate: the kernel's shapes do not fit n = {n}")
+        self.leader_age = snap_age
+        signals = [vectors[0], vectors[1], vectors[2], frames[0], frames[1], frames[2]]
+        if flags == 0:  # no stale row, none that never heard the leader
+            return LeaderSignals(*signals)
+        return self._leader_replacements(signals, age, own)
+
+    def _leader_reference(self, t: float, own: AgentStates) -> LeaderSignals:
+        """:meth:`_leader` in numpy (the reference)."""
+        n, bank = self.n, self.leader_bank
+        snap = self.table.snapshot_reference(np.arange(n), np.full(n, n), t)
         self.leader_age = snap.age_s.copy()
         t_send = snap.t_send_s
         rows = np.flatnonzero(np.isfinite(t_send) & (t_send > self._leader_t))
@@ -490,6 +577,12 @@ class EnvironmentSensingBlock:
             q_g[moving] = bank.q_g[moving] + bank.q_g_dot[moving] * age[moving, None]
         signals = [q_g, bank.q_g_dot.copy(), bank.q_g_ddot.copy(), bank.R_g.copy(),
                    bank.R_g_dot.copy(), bank.R_g_ddot.copy()]  # fmt: skip
+        return self._leader_replacements(signals, age, own)
+
+    def _leader_replacements(self, signals: list[Array], age: Array, own: AgentStates):
+        """The leader's signals after the stale policy (rows whose newest sample is older than
+        ``leader_stale_after_s``) and for the followers that never heard it (hold course)."""
+        bank = self.leader_bank
         if self.leader_stale != "hold":
             stale = np.isfinite(age) & (age > self.leader_stale_after_s)
             if stale.any():
@@ -525,7 +618,7 @@ class EnvironmentSensingBlock:
         )
         self.edge_age = snap.age_s
         q_j, q_dot_j = snap.position_ned_m, snap.velocity_ned_mps
-        if not snap.valid.all():  # stale or never heard: the edge term vanishes
+        if self.table.last_invalid:  # stale or never heard: the edge term vanishes
             bad = ~snap.valid
             i, j = g.receiver[bad], g.neighbour[bad]
             d_ij = self.d[i] - self.d[j]

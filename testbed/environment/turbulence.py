@@ -38,9 +38,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.fft
 from numpy.typing import ArrayLike, NDArray
 
+from testbed.arrays import use_kernels
 from testbed.units import FT
 
 if TYPE_CHECKING:
@@ -295,6 +295,8 @@ def _synthesise(
     embedding: X = Re(FFT(sqrt(lambda / n^2) Z)) with lambda the FFT of the correlation sampled at
     the minimum-image distances and Z complex white noise (real and imaginary parts N(0, 1)).
     Returns the field and the share of the spectrum clipped for being negative."""
+    import scipy.fft
+
     d = np.minimum(np.arange(n), n - np.arange(n)) * spacing_m
     # the sampled correlation is real and even in both indices, so is its spectrum: take the
     # half spectrum and mirror it (saves memory at large n)
@@ -402,8 +404,12 @@ class CoherentTurbulenceField:
         mean_wind_ned: ArrayLike,
         extent_m: float = 4096.0,
         max_spacing_m: float | None = None,
+        kernels: str | None = None,
     ) -> None:
         sizes = coherent_grid_sizes(params, extent_m, max_spacing_m)
+        # components() in a compiled kernel (the same bits) unless kernels="numpy"
+        self._kernel: Callable | None = None
+        self._use_kernel = use_kernels(kernels)
         sigmas = (params.sigma_u, params.sigma_v, params.sigma_w)
         scales = (params.L_u, params.L_v, params.L_w)
         wind = np.array(mean_wind_ned, dtype=float).reshape(-1)
@@ -434,6 +440,10 @@ class CoherentTurbulenceField:
             loss.append(_interpolation_loss(corr, dx, scale))
         self.clipped_variance: tuple[float, ...] = tuple(clipped)
         self.variance_loss: tuple[float, ...] = tuple(loss)
+        self._sizes = np.array(self.grid_sizes, dtype=np.int64)
+        self._spacings = np.array(self.spacings_m, dtype=float)
+        if self._use_kernel:  # loaded (or compiled, once) now: not inside the first period
+            self._load_kernel()
 
     @property
     def nbytes(self) -> int:
@@ -445,6 +455,16 @@ class CoherentTurbulenceField:
         shape (k, 3). The field moves with the horizontal mean wind W: the value at x is the
         initial field at x - W t (bilinear interpolation, periodic wrap); the down coordinate is
         ignored (the field is constant in altitude)."""
+        if (self._use_kernel and type(positions_ned_m) is np.ndarray
+                and positions_ned_m.dtype == np.float64 and positions_ned_m.ndim == 2
+                and positions_ned_m.shape[1] == 3):  # fmt: skip
+            kernel = self._kernel or self._load_kernel()
+            out = np.empty((len(positions_ned_m), 3))
+            wind = self.mean_wind_ned
+            status = kernel(positions_ned_m, float(wind[0]), float(wind[1]), float(t),
+                            *self._fields, self._sizes, self._spacings, out)  # fmt: skip
+            if status == 0:
+                return out
         p = np.atleast_2d(np.asarray(positions_ned_m, dtype=float))
         if p.ndim != 2 or p.shape[1] != 3:
             raise ValueError(f"positions must have shape (k, 3), got {p.shape}")
@@ -469,6 +489,12 @@ class CoherentTurbulenceField:
                 + field[i1, j1] * (fx * fy)
             )
         return out
+
+    def _load_kernel(self) -> Callable:
+        from testbed.loop_kernels import turbulence_kernel  # numba: imported here
+
+        self._kernel = turbulence_kernel
+        return turbulence_kernel
 
     def _components_scalar(self, xy: Array) -> Array:
         """:meth:`components` for a few points in plain floats: the same bilinear formula (and

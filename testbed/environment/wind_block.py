@@ -66,17 +66,29 @@ class WindBlock:
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
         st = bus[keys.AIRCRAFT]
         pos = st.position_m
-        # JSBSim takes the steady wind and the gusts apart (it adds them itself)
-        steady_only = self.model.steady_at(-pos[:, 2])
-        gust = np.broadcast_to(self.model.gust_at(t), steady_only.shape)
+        k = len(pos)
+        model = self.model
+        # JSBSim takes the steady wind and the gusts apart (it adds them itself). Without shear
+        # the steady wind is the same for every aircraft (``steady_at`` scales it by exactly 1):
+        # then it stays one (3,) row, as the gusts do without a turbulence field.
+        steady = model.steady_ned if model.shear is None else model.steady_at(-pos[:, 2])
+        gust = model.gust_at(t)
         if self.field is not None:
             gust = gust + self.field.sample(pos, t)
         if tick != self._last_tick:
-            values = (np.hstack([steady_only, gust]) / FT).ravel().tolist()
-            for setter, value in zip(self._setters, values, strict=True):
-                setter(value)
+            # per aircraft the three wind then the three gust axes, in ft/s
+            wind_rows = [steady.tolist()] * k if steady.ndim == 1 else steady.tolist()
+            gust_rows = [gust.tolist()] * k if gust.ndim == 1 else gust.tolist()
+            setters = iter(self._setters)
+            for wind_row, gust_row in zip(wind_rows, gust_rows, strict=True):
+                for value in wind_row:
+                    next(setters)(value / FT)
+                for value in gust_row:
+                    next(setters)(value / FT)
             self._last_tick = tick
-        total = steady_only + gust
+        total = steady + gust
+        if total.ndim == 1:
+            total = np.broadcast_to(total, (k, 3))
         if self.dryden:
             turb = np.array([[node.get_double_value() * FT for node in nodes]
                              for nodes in self._turb_nodes])  # fmt: skip

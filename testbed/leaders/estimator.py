@@ -13,15 +13,24 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from testbed.arrays import use_kernels
 from testbed.so_m import velocity_frames
 
 Array = NDArray[np.float64]
 
 
 class LeaderEstimator:
-    """Filtered differentiation of the leader's state, one sample every ``period_s``."""
+    """Filtered differentiation of the leader's state, one sample every ``period_s``.
 
-    def __init__(self, period_s: float, tau_s: float = 0.3) -> None:
+    :meth:`update` runs as a one-row :class:`LeaderEstimatorBank` (its compiled kernel, the
+    same bits) unless ``kernels="numpy"`` (default: :data:`testbed.arrays.KERNELS`);
+    :meth:`update_reference` is the numpy reference. One estimator takes one of the two paths
+    throughout."""
+
+    def __init__(self, period_s: float, tau_s: float = 0.3, kernels: str | None = None) -> None:
+        self._bank = (
+            LeaderEstimatorBank(1, period_s, tau_s, kernels) if use_kernels(kernels) else None
+        )
         self.T = float(period_s)
         self.tau = float(tau_s)
         self.a = self.T / (self.T + tau_s)  # backward-Euler first-order low-pass
@@ -40,6 +49,22 @@ class LeaderEstimator:
         ``dt`` (s) is the time since the previous sample when it is not the nominal period (a
         lossy link delivers irregularly); the differences and the filter gain use it.
         """
+        bank = self._bank
+        if bank is None:
+            return self.update_reference(q_g, q_g_dot, dt)
+        d = self.T if dt is None else float(dt)  # the nominal period where none is given
+        bank.update(_ROW_0, np.asarray(q_g, dtype=float)[None],
+                    np.asarray(q_g_dot, dtype=float)[None], np.array([d]))  # fmt: skip
+        out = (bank.q_g[0].copy(), bank.q_g_dot[0].copy(), bank.q_g_ddot[0].copy(),
+               bank.R_g[0].copy(), bank.R_g_dot[0].copy(), bank.R_g_ddot[0].copy())  # fmt: skip
+        self._v, self._R = out[1], out[3]
+        self.q_g_ddot, self.R_g_dot, self.R_g_ddot = out[2], out[4], out[5]
+        return out
+
+    def update_reference(
+        self, q_g: Array, q_g_dot: Array, dt: float | None = None
+    ) -> tuple[Array, Array, Array, Array, Array, Array]:
+        """:meth:`update` in numpy (the reference)."""
         T, a = self.T, self.a
         if dt is not None and dt != self.T:
             T, a = float(dt), float(dt) / (float(dt) + self.tau)
@@ -58,6 +83,10 @@ class LeaderEstimator:
         self._R = R
         return (np.array(q_g, dtype=float), self._v.copy(), self.q_g_ddot.copy(), R,
                 self.R_g_dot.copy(), self.R_g_ddot.copy())  # fmt: skip
+
+
+_ROW_0 = np.zeros(1, dtype=np.int64)
+"""The one row of a :class:`LeaderEstimator`'s bank."""
 
 
 class FdmLeaderSignals:
@@ -90,10 +119,20 @@ class FdmLeaderSignals:
 class LeaderEstimatorBank:
     """n independent :class:`LeaderEstimator` (one per follower, each fed the leader packets it
     received) evaluated together: the same arithmetic, row by row, so row i equals what a
-    single estimator fed the same samples gives, bit for bit."""
+    single estimator fed the same samples gives, bit for bit.
 
-    def __init__(self, n: int, period_s: float, tau_s: float = 0.3) -> None:
+    :meth:`update` runs in a compiled kernel (:func:`testbed.loop_kernels.bank_update_kernel`,
+    the same bits) unless ``kernels="numpy"`` (default: :data:`testbed.arrays.KERNELS`);
+    :meth:`update_reference` is the numpy reference."""
+
+    def __init__(self, n: int, period_s: float, tau_s: float = 0.3, kernels: str | None = None):
         self.n = n
+        self.kernel = use_kernels(kernels)
+        self._kernel = None  # the compiled update
+        if self.kernel:  # loaded (or compiled, once) now: not inside the first control period
+            from testbed.loop_kernels import bank_update_kernel  # numba: imported here
+
+            self._kernel = bank_update_kernel
         self.T = float(period_s)
         self.tau = float(tau_s)
         self.a = self.T / (self.T + tau_s)
@@ -107,9 +146,35 @@ class LeaderEstimatorBank:
         self.R_g_dot = np.zeros((n, 3, 3))
         self.R_g_ddot = np.zeros((n, 3, 3))
 
+    def state(self) -> tuple[Array, ...]:
+        """The arrays the kernels advance in place, in their order: seen, _v, _R, q_g, q_g_dot,
+        R_g, q_g_ddot, R_g_dot, R_g_ddot."""
+        return (self.seen, self._v, self._R, self.q_g, self.q_g_dot, self.R_g, self.q_g_ddot,
+                self.R_g_dot, self.R_g_ddot)  # fmt: skip
+
     def update(self, rows: NDArray[np.int64], q_g: Array, q_g_dot: Array, dt: Array) -> None:
         """Take one sample for each of ``rows``: positions and velocities (k, 3) in E, and the
         time since that row's previous sample (k,) in s (ignored for a row's first sample)."""
+        if len(rows) == 0:
+            return
+        if self.kernel:
+            k = len(rows)
+            try:
+                status = self._kernel(
+                    np.asarray(rows, dtype=np.int64), q_g, q_g_dot, np.asarray(dt, dtype=float),
+                    self.T, self.a, self.tau, *self.state(), np.empty((k, 3, 3)),
+                )  # fmt: skip
+            except TypeError:  # not float64 arrays: the reference converts them
+                status = 1
+            if status == 0:
+                return
+        self.update_reference(rows, q_g, q_g_dot, dt)
+
+    def update_reference(
+        self, rows: NDArray[np.int64], q_g: Array, q_g_dot: Array, dt: Array
+    ) -> None:
+        """:meth:`update` in numpy (the reference; also any input the kernel does not take:
+        repeated or negative rows, other dtypes)."""
         if len(rows) == 0:
             return
         R = velocity_frames(q_g_dot)

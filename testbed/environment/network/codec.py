@@ -52,7 +52,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink2
 
 from testbed.geodesy import GeodeticE7, Origin
-from testbed.mavlink_frames import ATTITUDE, GLOBAL_POSITION_INT, FrameError, parse
+from testbed.mavlink_frames import ATTITUDE, GLOBAL_POSITION_INT, parse_pair
 
 Array = NDArray[np.float64]
 
@@ -62,8 +62,6 @@ MAX_TIME_S = (2**32 - 1) / 1000.0  # time_boot_ms is uint32 ms
 INT16_MAX = 32767
 _MSG_GPI = mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 _MSG_ATT = mavlink2.MAVLINK_MSG_ID_ATTITUDE
-_GPI_LAYOUT = {GLOBAL_POSITION_INT.msg_id: GLOBAL_POSITION_INT}
-_ATT_LAYOUT = {ATTITUDE.msg_id: ATTITUDE}
 
 
 def _vec3(name: str, value: Iterable[float] | Array) -> Array:
@@ -217,9 +215,12 @@ class StateCodec:
         t_ms = round(t_send_s * 1000.0)
         hdg = round(math.degrees(yaw) * 100.0) % 36000
         lat_e7, lon_e7, alt_mm, rel_mm = self._geo.encode(north, east, down)
+        v_cm = (round(vn * 100.0), round(ve * 100.0), round(vd * 100.0))
+        if not (-INT16_MAX <= v_cm[0] <= INT16_MAX and -INT16_MAX <= v_cm[1] <= INT16_MAX
+                and -INT16_MAX <= v_cm[2] <= INT16_MAX):  # fmt: skip
+            v_cm = (self._velocity_cm(vn), self._velocity_cm(ve), self._velocity_cm(vd))
         first = GLOBAL_POSITION_INT.pack(seq, sender, COMPONENT_ID, (
-            t_ms, lat_e7, lon_e7, alt_mm, rel_mm, self._velocity_cm(vn), self._velocity_cm(ve),
-            self._velocity_cm(vd), hdg))  # fmt: skip
+            t_ms, lat_e7, lon_e7, alt_mm, rel_mm, *v_cm, hdg))  # fmt: skip
         second = ATTITUDE.pack((seq + 1) % 256, sender, COMPONENT_ID,
                                (t_ms, roll, pitch, _wrap_pi(yaw), 0.0, 0.0, 0.0))  # fmt: skip
         self._seq[sender] = (seq + 2) % 256
@@ -287,16 +288,13 @@ class StateCodec:
 
     def _decode_pair(self, data: bytes) -> list[StateSample] | None:
         """What our links deliver: one GLOBAL_POSITION_INT then one ATTITUDE of the same sender
-        and time, both valid (:func:`testbed.mavlink_frames.parse`, about 1 us a frame); None
+        and time, both valid (:func:`testbed.mavlink_frames.parse_pair`, the checks of ``parse``
+        of each frame, about 1 us a frame); None
         for anything else, which takes pymavlink's path (with its counting)."""
-        frames = _split_frames(data)
-        if frames is None or len(frames) != 2:
+        parsed = parse_pair(data, GLOBAL_POSITION_INT, ATTITUDE)
+        if parsed is None:
             return None
-        try:
-            _, _, sender, _, gpi = parse(frames[0], _GPI_LAYOUT)
-            _, _, att_sender, _, att = parse(frames[1], _ATT_LAYOUT)
-        except FrameError:
-            return None
+        sender, gpi, att_sender, att = parsed
         if sender != att_sender or sender == 0 or gpi[0] != att[0]:
             return None
         t_ms, lat, lon, _alt, rel, vx, vy, vz, _hdg = gpi
@@ -322,18 +320,17 @@ class StateCodec:
             self.counters.bad += 1
             return None
         # The wire fields are range-checked ints and finite floats: skip StateSample's checks.
+        # One read-only array holds the nine values; the sample's arrays are views of it.
+        values = np.array((north, east, -rel_mm / 1000.0, v_cm[0] / 100.0, v_cm[1] / 100.0,
+                           v_cm[2] / 100.0, *euler))  # fmt: skip
+        values.flags.writeable = False
         sample = object.__new__(StateSample)
-        fields = {
-            "sender": sender,
-            "t_send_s": t_ms / 1000.0,
-            "position_ned_m": np.array([north, east, -rel_mm / 1000.0]),
-            "velocity_ned_mps": np.array([v_cm[0] / 100.0, v_cm[1] / 100.0, v_cm[2] / 100.0]),
-            "euler_rad": np.array(euler),
-        }
-        for name, value in fields.items():
-            if isinstance(value, np.ndarray):
-                value.setflags(write=False)
-            object.__setattr__(sample, name, value)
+        put = object.__setattr__
+        put(sample, "sender", sender)
+        put(sample, "t_send_s", t_ms / 1000.0)
+        put(sample, "position_ned_m", values[0:3])
+        put(sample, "velocity_ned_mps", values[3:6])
+        put(sample, "euler_rad", values[6:9])
         return sample
 
 

@@ -13,6 +13,10 @@ clamped at 0 (the 1 ms send-time quantisation of the codec can put a same-tick s
 With ``extrapolate=True`` the accessor dead-reckons positions to now at constant velocity,
 ``p + v * age`` (NED, m), and holds the velocity: a first-order prediction whose error grows like
 a * age**2 / 2 for an acceleration a (about 0.3 m at 1 m/s^2 for a 0.8 s old sample).
+
+:meth:`NeighbourTable.snapshot` runs in a compiled kernel (:func:`testbed.loop_kernels.
+snapshot_kernel`, the same bits) unless ``TESTBED_KERNELS=numpy``; :meth:`NeighbourTable.
+snapshot_reference` is the numpy reference.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from testbed.arrays import use_kernels
 from testbed.environment.network.codec import StateSample
 
 Array = NDArray[np.float64]
@@ -58,10 +63,25 @@ class TableCounters:
     unknown_sender: int = 0  # system id outside the table's slots
 
 
+def _indices(values: ArrayLike) -> NDArray[np.int64]:
+    """``values`` as a 1-D int64 array (itself when it already is one)."""
+    if type(values) is np.ndarray and values.dtype == np.int64 and values.ndim == 1:
+        return values
+    return np.asarray(values, dtype=np.int64).reshape(-1)
+
+
 class NeighbourTable:
     """Newest sample per (receiver, sender), and an age-aware vectorised accessor for the law."""
 
-    def __init__(self, n_receivers: int, n_senders: int, first_system_id: int = 1) -> None:
+    def __init__(
+        self,
+        n_receivers: int,
+        n_senders: int,
+        first_system_id: int = 1,
+        kernels: str | None = None,
+    ) -> None:
+        """``kernels``: ``"kernel"`` or ``"numpy"`` for :meth:`snapshot` (None: the default
+        :data:`testbed.arrays.KERNELS`)."""
         for name, value, low in (
             ("n_receivers", n_receivers, 1),
             ("n_senders", n_senders, 1),
@@ -84,6 +104,20 @@ class NeighbourTable:
             [None] * self.n_senders for _ in range(self.n_receivers)
         ]
         self.counters = TableCounters()
+        self.last_invalid = 0  # the number of rows of the last snapshot that were not valid
+        self.kernel = use_kernels(kernels)
+        self._kernel = None  # the compiled snapshot
+        if self.kernel:  # loaded (or compiled, once) now: not inside the first control period
+            from testbed.loop_kernels import snapshot_kernel  # numba: imported here
+
+            self._kernel = snapshot_kernel
+
+    def column(self, sender: int) -> tuple[Array, Array, Array]:
+        """Views of what every receiver holds from sender slot ``sender``: send times (R,) (s;
+        -inf where nothing was received), positions and velocities (R, 3) (NED; NaN where
+        none). For a caller that reads the same column every period (the leader's); read-only
+        by convention."""
+        return self._t_send[:, sender], self._position[:, sender], self._velocity[:, sender]
 
     def sender_slot(self, system_id: int) -> int:
         """The slot of MAVLink system id ``system_id``; ValueError if the table has none."""
@@ -148,6 +182,42 @@ class NeighbourTable:
         ``extrapolate``: positions propagated to t_now by velocity * age (velocities held).
         ``max_age_s``: rows with an older sample are marked invalid (their data is kept).
         """
+        if self.kernel:
+            r, s = _indices(receivers), _indices(senders)
+            if r.shape == s.shape:
+                k = len(r)
+                vectors, scalars, valid = np.empty((3, k, 3)), np.empty((3, k)), np.empty(k, bool)
+                limit = math.inf if max_age_s is None else float(max_age_s)
+                status = self._kernel(
+                    self._t_send, self._position, self._velocity, self._euler, self._t_receive,
+                    r, s, float(t_now_s), bool(extrapolate), limit, vectors, scalars, valid,
+                )  # fmt: skip
+                if status >= 0:
+                    self.last_invalid = status
+                    # the frozen dataclass's fields set at once (its __init__ sets them one by
+                    # one through object.__setattr__, several times slower)
+                    snap = object.__new__(NeighbourSnapshot)
+                    snap.__dict__.update(
+                        position_ned_m=vectors[0],
+                        velocity_ned_mps=vectors[1],
+                        euler_rad=vectors[2],
+                        t_send_s=scalars[0],
+                        t_receive_s=scalars[1],
+                        age_s=scalars[2],
+                        valid=valid,
+                    )
+                    return snap
+        return self.snapshot_reference(receivers, senders, t_now_s, extrapolate, max_age_s)
+
+    def snapshot_reference(
+        self,
+        receivers: ArrayLike,
+        senders: ArrayLike,
+        t_now_s: float,
+        extrapolate: bool = False,
+        max_age_s: float | None = None,
+    ) -> NeighbourSnapshot:
+        """:meth:`snapshot` in numpy (the reference; it also raises for bad arguments)."""
         r = np.asarray(receivers, dtype=np.int64).reshape(-1)
         s = np.asarray(senders, dtype=np.int64).reshape(-1)
         if r.shape != s.shape:
@@ -166,6 +236,7 @@ class NeighbourTable:
                 held[:, None], position + velocity * np.where(held, age, 0.0)[:, None], np.nan
             )
         valid = held if max_age_s is None else held & (age <= max_age_s)
+        self.last_invalid = int(np.count_nonzero(~valid))
         return NeighbourSnapshot(
             position_ned_m=position,
             velocity_ned_mps=velocity,

@@ -15,10 +15,15 @@ and rho = 1.225 kg/m^3.
 Randomness: agent k's draws come only from ``rngs[k]``: first its offset draw (always made, even
 when offset_sigma_pa is 0, so the noise sequence does not depend on the offset setting), then one
 noise draw per :meth:`AirspeedSensor.measure` call.
+
+For a few sensors (n <= :data:`SCALAR_SENSORS`) and an array of densities, :meth:`AirspeedSensor.
+measure` computes in Python floats: the same IEEE operations in the same order (``sqrt`` is
+correctly rounded), so the same bits as its numpy form, without a dozen numpy calls.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
@@ -28,6 +33,9 @@ from numpy.typing import ArrayLike, NDArray
 from testbed.environment.sensors.gps import NormalStream, check_generators, check_nonnegative
 
 Array = NDArray[np.float64]
+
+SCALAR_SENSORS = 8
+"""Up to this many sensors, :meth:`AirspeedSensor.measure` computes in Python floats."""
 
 
 @dataclass(frozen=True)
@@ -96,6 +104,9 @@ class AirspeedSensor:
         v = np.asarray(true_airspeed, dtype=float)
         if v.shape != (self.n_agents,):
             raise ValueError(f"true_airspeed must have shape ({self.n_agents},), got {v.shape}")
+        if (self.n_agents <= SCALAR_SENSORS and isinstance(rho, np.ndarray)
+                and rho.dtype == np.float64 and rho.shape == v.shape):  # fmt: skip
+            return self._measure_scalars(v, rho)
         rho_a = np.broadcast_to(np.asarray(rho, dtype=float), v.shape)
         if not np.all(np.isfinite(rho_a) & (rho_a > 0.0)):
             raise ValueError(f"rho must be finite and > 0 kg/m^3, got {rho!r}")
@@ -103,3 +114,21 @@ class AirspeedSensor:
         q = 0.5 * rho_a * v * v + dq
         v_meas = np.sqrt(2.0 * np.maximum(q, 0.0) / rho_a)
         return np.where(dq != 0.0, v_meas, v)
+
+    def _measure_scalars(self, v: Array, rho: Array) -> Array:
+        """:meth:`measure` in Python floats (the same operations in the same order)."""
+        rhos = rho.tolist()
+        if not all(0.0 < r < math.inf for r in rhos):
+            raise ValueError(f"rho must be finite and > 0 kg/m^3, got {rho!r}")
+        sigma = self.params.diff_pressure_sigma_pa
+        draws = self._stream.next()[:, 0].tolist()
+        out = []
+        for vk, r, offset, z in zip(v.tolist(), rhos, self._offset_pa.tolist(), draws,
+                                    strict=True):  # fmt: skip
+            dq = offset + sigma * z
+            if dq != 0.0:
+                q = 0.5 * r * vk * vk + dq
+                q = q if (q != q or q > 0.0) else 0.0  # np.maximum(q, 0.0)
+                vk = math.sqrt(2.0 * q / r)
+            out.append(vk)
+        return np.array(out)

@@ -39,6 +39,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from testbed.arrays import use_kernels
 from testbed.sim import period_in_ticks
 
 Array = NDArray[np.float64]
@@ -247,6 +248,7 @@ class GpsReceiver:
         common_rng: np.random.Generator | None,
         rate_hz: float,
         physics_hz: float,
+        kernels: str | None = None,
     ) -> None:
         """Set up n_agents receivers.
 
@@ -259,7 +261,15 @@ class GpsReceiver:
                 ``params.common_mode_fraction > 0``, unused otherwise.
             rate_hz: GPS rate, Hz; must divide ``physics_hz`` into whole ticks.
             physics_hz: physics tick rate, Hz.
+            kernels: ``"kernel"`` (a compiled epoch, :func:`testbed.loop_kernels.
+                gps_fix_kernel`, the same bits) or ``"numpy"``; None: the default
+                :data:`testbed.arrays.KERNELS`.
         """
+        self._kernel = None
+        if use_kernels(kernels):  # loaded (or compiled, once) now, not in the first epoch
+            from testbed.loop_kernels import gps_fix_kernel  # numba: imported here
+
+            self._kernel = gps_fix_kernel
         self.params = params
         self._rngs = check_generators(rngs, n_agents)
         self.n_agents = int(n_agents)
@@ -367,17 +377,29 @@ class GpsReceiver:
         epochs = 1 if last is None else (tick - last) // self.period_ticks
         for _ in range(epochs - 1):  # skipped epochs: evolve the error, consume the draws
             self._step_epoch()
-        gm, w = self._step_epoch()
         self._last_measure_tick = tick
-
         produced = ~self._outage
-        pos_err = gm + self._white_sigma * w[:, 3:6]
-        vel_err = self._vel_sigma * w[:, 6:9]
+        if self._kernel is not None:  # the last epoch and the fix in one compiled call
+            w = self._stream.next()
+            if self._common_rng is not None:
+                self._z_common = self._phi * self._z_common + self._drive * (
+                    self._common_rng.standard_normal(3)
+                )
+            position, velocity = np.empty(shape), np.empty(shape)
+            if self._kernel(
+                self._z, w, self._z_common, self._phi, self._drive, self._w_ind, self._w_com,
+                self._gm_sigma, self._white_sigma, self._vel_sigma, pos, vel, position, velocity,
+            ):  # fmt: skip
+                raise RuntimeError("GNSS epoch: the kernel's shapes do not fit")
+        else:
+            gm, w = self._step_epoch()
+            position = add_error(pos, gm + self._white_sigma * w[:, 3:6])
+            velocity = add_error(vel, self._vel_sigma * w[:, 6:9])
         fix = _Pending(
             available_tick=tick + self.latency_ticks,
             t_fix_s=tick / self.physics_hz,
-            position=add_error(pos, pos_err),
-            velocity=add_error(vel, vel_err),
+            position=position,
+            velocity=velocity,
             produced=produced,
         )
         self._pending.append(fix)
