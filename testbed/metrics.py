@@ -42,6 +42,14 @@ def first_within(t: Array, err: Array, threshold: float) -> float | None:
     return float(t[below[0]]) if len(below) else None
 
 
+def a1_violated_at(t: Array, s_d: Array, low: float, high: float) -> float | None:
+    """The first sample time (s) at which the desired speed s_d (m/s) is outside the open
+    interval (low, high) of S_i, i.e. assumption (A1) of Theorem 1 fails, or None. Theorem 1
+    (and the barrier h of (10)-(13)) then says nothing: the speed command may be arbitrary."""
+    outside = np.flatnonzero(~((s_d > low) & (s_d < high)))
+    return float(t[outside[0]]) if len(outside) else None
+
+
 def interagent_rms(
     zeta_sq_sum: Array, zeta_sum: Array, n: int, counted: NDArray[np.int_] | None = None
 ) -> float | None:

@@ -90,19 +90,17 @@ class Recorder:
         self.t[k] = t
         self.zeta_norm[k] = row_norms(zeta)
         lost_at = bus.get(keys.RECORD_LOST_AT)
-        if lost_at is not None and np.any(t > lost_at):  # a lost agent leaves the sums
-            if self.counted is None:
-                self.counted = np.full(len(self.t), len(self.d), dtype=np.int_)
+        kept = zeta  # the agents the formation's sums count: every one not yet lost
+        if lost_at is not None:
             self.lost_at_s = np.array(lost_at, dtype=float)
-            kept = zeta[t <= lost_at]
-            self.counted[k] = len(kept)
-            self.zeta_sum[k] = kept.sum(axis=0)
-            self.zeta_sq_sum[k] = float(np.einsum("na,na->", kept, kept))
-        else:
-            if lost_at is not None:
-                self.lost_at_s = np.array(lost_at, dtype=float)
-            self.zeta_sum[k] = zeta.sum(axis=0)
-            self.zeta_sq_sum[k] = float(np.einsum("na,na->", zeta, zeta))
+            gone = t > self.lost_at_s
+            if np.any(gone):
+                if self.counted is None:
+                    self.counted = np.full(len(self.t), len(self.d), dtype=np.int_)
+                kept = zeta[~gone]
+                self.counted[k] = len(kept)
+        self.zeta_sum[k] = kept.sum(axis=0)
+        self.zeta_sq_sum[k] = float(np.einsum("na,na->", kept, kept))
         self.s[k] = states.s
         if law is not None:
             self.s_d[k] = law.s_d

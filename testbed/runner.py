@@ -19,12 +19,12 @@ from testbed import __version__
 from testbed.assembly import assemble
 from testbed.build import Built
 from testbed.metrics import (
+    a1_violated_at,
     agent_metrics,
     formed_at,
     interagent_rms,
     masked_rms,
     named_windows,
-    rms,
     steady_window,
 )
 from testbed.recorder import Recorder
@@ -199,7 +199,6 @@ def summarise(built: Built, result: RunResult, rec: Recorder, wall_s: float) -> 
     windows = sc.metrics.windows
     zeta_all = rec.zeta_norm[:k]
     counted = t[:, None] <= rec.lost_at_s[None, :] + 1e-9  # (K, n): not yet lost
-    counted[:1] = True  # every agent counts at the first sample
     formed_s = formed_at(t, zeta_all, counted, thr) if k else None
     agents = []
     for i, agent_id in enumerate(built.graph.ids):
@@ -229,10 +228,7 @@ def summarise(built: Built, result: RunResult, rec: Recorder, wall_s: float) -> 
         agents.append(row)
     steady, too_short = steady_window(t, sc.metrics.steady_after_s)
     masks, _ = named_windows(t, windows)
-    if k and np.all(counted):
-        whole = float(rms(zeta_all.ravel()))
-    else:
-        whole = masked_rms(zeta_all, counted) if k else None
+    whole = masked_rms(zeta_all, counted)  # all counted: the RMS of zeta_all.ravel(), bit for bit
 
     def in_window(mask: NDArray[np.bool_] | None) -> float | None:
         return None if mask is None else masked_rms(zeta_all, counted & mask[:, None])
@@ -267,15 +263,6 @@ def summarise(built: Built, result: RunResult, rec: Recorder, wall_s: float) -> 
         "blocks": result.fire_counts,
         "warnings": list(built.warnings) + _run_warnings(sc, t, agents),
     }
-
-
-def a1_violated_at(t: NDArray[np.float64], s_d: NDArray[np.float64], low: float,
-                   high: float) -> float | None:  # fmt: skip
-    """The first sample time (s) at which the desired speed s_d (m/s) is outside the open
-    interval (low, high) of S_i, i.e. assumption (A1) of Theorem 1 fails, or None. Theorem 1
-    (and the barrier h of (10)-(13)) then says nothing: the speed command may be arbitrary."""
-    outside = np.flatnonzero(~((s_d > low) & (s_d < high)))
-    return float(t[outside[0]]) if len(outside) else None
 
 
 def _run_warnings(sc: Scenario, t: NDArray[np.float64], agents: list[dict[str, Any]]) -> list[str]:

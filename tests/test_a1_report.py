@@ -11,7 +11,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from testbed.cli import main
-from testbed.runner import a1_violated_at
+from testbed.metrics import a1_violated_at
 
 T = np.arange(0.0, 1.0, 0.1)
 
