@@ -261,30 +261,11 @@ def new_cost(rows: list[dict], per_run_s: float) -> dict[str, float]:
 
 def profile(scenario: str, duration: float, k: int) -> dict[str, Any]:
     """Phases of :func:`testbed.batch.runner.run_job` for ``k`` runs in this process."""
-    import testbed.build
-    import testbed.run_dir
-    import testbed.runner
     from testbed.batch.runner import Job, run_job
     from testbed.batch.sweep import expand
 
-    phases: dict[str, list[float]] = {}
-
-    def timed(module: Any, name: str, label: str) -> None:
-        inner = getattr(module, name)
-
-        def wrapper(*args: Any, **kwargs: Any) -> Any:
-            t0 = time.perf_counter()
-            try:
-                return inner(*args, **kwargs)
-            finally:
-                phases.setdefault(label, []).append(time.perf_counter() - t0)
-
-        setattr(module, name, wrapper)
-
-    timed(testbed.build, "load_and_build", "load+build scenario")
-    timed(testbed.runner, "make_simulation", "assemble (models, trim)")
-    timed(testbed.runner, "summarise", "summarise")
-    timed(testbed.run_dir, "write_run_dir", "write run directory")
+    phases = _phase_timers()  # the same phases a worker times (timed_run_job)
+    phases.clear()
     specs = expand([scenario], None, k, [f"duration_s={duration}"])
     totals, loops = [], []
     with tempfile.TemporaryDirectory(prefix="bench-prof-") as tmp:
