@@ -35,7 +35,7 @@ def assemble(built: Any, keep_series: bool = True) -> Parts:
     from testbed.build import aircraft_dirs
     from testbed.plants.aircraft_agents import AircraftAgentsBlock
     from testbed.plants.aircraft_fleet import AircraftFleet
-    from testbed.plants.jsbsim_aircraft import JSBSimAircraft, Trim, start_trimmed
+    from testbed.plants.jsbsim_aircraft import JSBSimAircraft, cached_trim, start_trimmed
 
     sc = built.scenario
     dt = sc.dt_s
@@ -45,16 +45,15 @@ def assemble(built: Any, keep_series: bool = True) -> Parts:
     seeds = int_seeds(sc.seed, "fdm.followers", len(sc.agents))
     dirs = aircraft_dirs(sc, built.source)
     systems = fbwa_systems(sc)
-    trims: dict[tuple[str, float, float], Trim] = {}
     fleet = []
     for k, agent in enumerate(sc.agents):
         a = JSBSimAircraft(agent.aircraft, dt, seeds[k], origin, dirs, systems)
         altitude = origin.alt_m - agent.initial.position_m[2]
-        key = (agent.aircraft, agent.initial.speed_mps, altitude)
-        if key not in trims:
-            trims[key] = a.trim(agent.initial.speed_mps, altitude)
+        # every aircraft starts fresh from the trim of its model (computed once per process on
+        # a scratch copy), so no aircraft carries the trim's search in its state
+        trim = cached_trim(a, agent.initial.speed_mps, altitude)
         heading = float(np.radians(agent.initial.heading_deg))
-        start_trimmed(a, trims[key], np.asarray(agent.initial.position_m), heading)
+        start_trimmed(a, trim, np.asarray(agent.initial.position_m), heading)
         fleet.append(a)
     control = sc.period_ticks(sc.rates_hz.control)
     autopilot_hz = sc.autopilot_hz
@@ -142,7 +141,7 @@ def _aircraft_leader(built: Any, fleet: list, origin: Any, dirs: Any, control: i
     from testbed.autopilot.leader_guidance_block import LeaderGuidanceBlock
     from testbed.leaders.blocks import AircraftLeaderBlock
     from testbed.leaders.estimator import FdmLeaderSignals, LeaderEstimator
-    from testbed.plants.jsbsim_aircraft import JSBSimAircraft, start_trimmed
+    from testbed.plants.jsbsim_aircraft import JSBSimAircraft, cached_trim, start_trimmed
     from testbed.scenario import RectanglePath, WaypointsPath
 
     sc = built.scenario
@@ -150,7 +149,7 @@ def _aircraft_leader(built: Any, fleet: list, origin: Any, dirs: Any, control: i
     path = spec.path
     a = JSBSimAircraft(spec.aircraft, sc.dt_s, int_seeds(sc.seed, "fdm.leader", 1)[0], origin,
                        dirs, systems)  # fmt: skip
-    trim = a.trim(path.speed_mps, origin.alt_m + path.altitude_m)
+    trim = cached_trim(a, path.speed_mps, origin.alt_m + path.altitude_m)
     start = built.leader.sample(0.0)
     heading = float(np.arctan2(start.q_g_dot[0, 1], start.q_g_dot[0, 0]))
     start_trimmed(a, trim, start.q_g[0], heading)

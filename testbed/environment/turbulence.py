@@ -283,18 +283,26 @@ def _interpolation_loss(
     return float(1.0 - var.mean())
 
 
-def _synthesise(
+_AMPLITUDES: dict[tuple, tuple[Array, float]] = {}
+"""Spectral amplitudes computed in this process (:func:`_amplitudes`); they depend on the
+correlation, scale, intensity and grid only, not on the random draws, so the runs of a batch
+worker share them (a run's field is bit for bit what a fresh process would synthesise)."""
+MAX_AMPLITUDES = 6  # three components of two fields: at most ~50 MB at 1024^2 nodes
+
+
+def _amplitudes(
     corr: Callable[[ArrayLike, float], Array],
     scale_m: float,
     sigma: float,
     n: int,
     spacing_m: float,
-    rng: np.random.Generator,
 ) -> tuple[Array, float]:
-    """One periodic n x n Gaussian field with covariance sigma^2 corr(r, L) by circulant
-    embedding: X = Re(FFT(sqrt(lambda / n^2) Z)) with lambda the FFT of the correlation sampled at
-    the minimum-image distances and Z complex white noise (real and imaginary parts N(0, 1)).
-    Returns the field and the share of the spectrum clipped for being negative."""
+    """sqrt(lambda) sigma / n of :func:`_synthesise` (read-only n x n) and the clipped share of
+    the spectrum, computed once per (corr, scale_m, sigma, n, spacing_m) in the process."""
+    key = (corr, float(scale_m), float(sigma), int(n), float(spacing_m))
+    hit = _AMPLITUDES.get(key)
+    if hit is not None:
+        return hit
     import scipy.fft
 
     d = np.minimum(np.arange(n), n - np.arange(n)) * spacing_m
@@ -309,11 +317,32 @@ def _synthesise(
     np.clip(lam, 0.0, None, out=lam)
     np.sqrt(lam, out=lam)
     lam *= sigma / n
+    lam.flags.writeable = False
+    while len(_AMPLITUDES) >= MAX_AMPLITUDES:
+        _AMPLITUDES.pop(next(iter(_AMPLITUDES)))
+    _AMPLITUDES[key] = (lam, clipped)
+    return lam, clipped
+
+
+def _synthesise(
+    corr: Callable[[ArrayLike, float], Array],
+    scale_m: float,
+    sigma: float,
+    n: int,
+    spacing_m: float,
+    rng: np.random.Generator,
+) -> tuple[Array, float]:
+    """One periodic n x n Gaussian field with covariance sigma^2 corr(r, L) by circulant
+    embedding: X = Re(FFT(sqrt(lambda / n^2) Z)) with lambda the FFT of the correlation sampled at
+    the minimum-image distances and Z complex white noise (real and imaginary parts N(0, 1)).
+    Returns the field and the share of the spectrum clipped for being negative."""
+    import scipy.fft
+
+    lam, clipped = _amplitudes(corr, scale_m, sigma, n, spacing_m)
     z = np.empty((n, n), dtype=complex)
     z.real = rng.standard_normal((n, n))
     z.imag = rng.standard_normal((n, n))
     z *= lam
-    del lam
     z = scipy.fft.fft2(z, overwrite_x=True)
     field = np.ascontiguousarray(z.real)
     field.flags.writeable = False

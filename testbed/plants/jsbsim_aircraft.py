@@ -531,6 +531,8 @@ class JSBSimAircraft:
         self.name = name
         self.dt = dt
         self.origin = origin or Origin()
+        self._source = (name, dt, self.origin, tuple(search_dirs), tuple(systems))
+        self._root, self._entries = root, entries
         import jsbsim  # here, not at the top: importing this module needs no JSBSim
 
         jsbsim.FGJSBBase().debug_lvl = 0  # silent start: no banner, no load chatter
@@ -758,6 +760,47 @@ class JSBSimAircraft:
             airspeed_mps, alpha, beta, phi, elev, ail, thr,
             thrust_n=self.value("thrust") * LBF, residual=float(np.max(np.abs(sol.fun))),
         )  # fmt: skip
+
+
+_TRIMS: dict[tuple, Trim] = {}
+"""Trims computed in this process (:func:`cached_trim`), keyed by what a trim depends on."""
+MAX_TRIMS = 256
+
+
+def model_digest(aircraft: JSBSimAircraft) -> str:
+    """sha256 of what ``aircraft`` was loaded from: its model folder's files as read now, the
+    shared ``Engines/`` files, its systems and its step ``dt``: two aircraft with equal digests
+    load the same bytes, so a trim of one is the trim of the other."""
+    name, dt, _, _, systems = aircraft._source
+    files = _read_folder(aircraft._root / name, aircraft._entries)
+    engines = aircraft_root() / "Engines"
+    shared = _read_folder(engines, check_aircraft_folder(engines)) if engines.is_dir() else []
+    return _digest("trim", name, dt, systems, _digest(files=files), files=shared)
+
+
+def cached_trim(
+    aircraft: JSBSimAircraft, airspeed_mps: float, altitude_m: float, settle_s: float = 1.25
+) -> Trim:
+    """:meth:`JSBSimAircraft.trim` of ``aircraft``'s model at ``airspeed_mps`` and
+    ``altitude_m``, computed on a fresh scratch copy of the model (seed 0: a trim is in calm
+    air, no random draw enters it) and remembered for the process, so that an aircraft's start
+    never depends on which aircraft or run computed the trim: ``aircraft`` itself is not
+    stepped (start it with :func:`start_trimmed`). Keyed by :func:`model_digest`, the origin
+    (gravity depends on latitude), the speed, the altitude and ``settle_s``; a batch worker
+    trims each (model, speed, altitude) once, not once per run and aircraft."""
+    name, dt, origin, search_dirs, systems = aircraft._source
+    key = (
+        model_digest(aircraft), origin.lat_deg, origin.lon_deg, origin.alt_m,
+        float(airspeed_mps), float(altitude_m), float(settle_s),
+    )  # fmt: skip
+    trim = _TRIMS.get(key)
+    if trim is None:
+        scratch = JSBSimAircraft(name, dt, 0, origin, search_dirs, systems)
+        trim = scratch.trim(airspeed_mps, altitude_m, settle_s)
+        while len(_TRIMS) >= MAX_TRIMS:
+            _TRIMS.pop(next(iter(_TRIMS)))
+        _TRIMS[key] = trim
+    return trim
 
 
 def start_trimmed(
