@@ -98,12 +98,11 @@ def _pid(e, ff, state, k, i, gains, g):
         state[k, 1, i] = state[k, 1, i] + alpha_d * (raw - state[k, 1, i])
     state[k, 2, i] = e
     base = ff + kp * e + kd * state[k, 1, i]
-    trial = state[k, 0, i] + ki * e * dt
-    unclamped = base + trial
-    pushing_high = (unclamped > hi) and (ki * e > 0)
-    pushing_low = (unclamped < lo) and (ki * e < 0)
+    command = base + state[k, 0, i]
+    pushing_high = (command >= hi) and (ki * e > 0)
+    pushing_low = (command <= lo) and (ki * e < 0)
     if not (pushing_high or pushing_low):
-        state[k, 0, i] = trial
+        state[k, 0, i] = state[k, 0, i] + ki * e * dt
     return _minimum(_maximum(base + state[k, 0, i], lo), hi)
 
 

@@ -31,6 +31,25 @@ def test_integrator_holds_only_when_saturated_and_pushing_further(n):
     np.testing.assert_allclose(pid.integral, 1.0 - ki * 2.0 * dt, rtol=0, atol=1e-15)  # 0.8
 
 
+@pytest.mark.parametrize("n", [1, 8])
+def test_output_reaches_the_limit_when_the_error_demands_it(n):
+    """PI with kp e = 0.6 and ki e dt = 0.3 per step on a constant error e = 3: the command is
+    0.6 + 0.3 k before the clamp, inside (lo, hi) = (-1, 1) for k = 0, 1, so the integrator
+    steps twice and the output reaches the limit on the second step and stays there. A hold
+    decided on the *next* command (0.6 + 0.6 = 1.2 > 1) would stall the output at 0.9 for good,
+    below the limit, with the error still demanding more (the fault this test catches)."""
+    pid = PID(n, PIDGains(kp=0.2, ki=1.0, kd=0.0, lo=-1.0, hi=1.0), dt=0.1)
+    outs = [pid.step(3.0).tolist() for _ in range(20)]
+    assert outs[0] == [pytest.approx(0.9, abs=1e-15)] * n
+    assert all(o == [1.0] * n for o in outs[1:])
+    # held once the command is at the limit: the integral stopped after two steps of 0.3
+    np.testing.assert_allclose(pid.integral, 0.6, rtol=0, atol=1e-15)
+    # the error reverses: out of saturation at once, no wound-up integral to unwind
+    # (kp e + integral - ki |e| dt = -0.2 + 0.6 - 0.1)
+    out = pid.step(-1.0)
+    np.testing.assert_allclose(out, 0.3, rtol=0, atol=1e-15)
+
+
 def test_lower_saturation_is_symmetric():
     pid = PID(2, PIDGains(kp=1.0, ki=2.0, kd=0.0, lo=-0.5, hi=0.5), dt=0.05)
     for _ in range(50):

@@ -2,8 +2,10 @@
 
     output = clamp(ff + kp e + ki integral(e) + kd d_f(e), lo, hi)
 
-Anti-windup as Sec. VI describes it: the integrator is held when the output is saturated and the
-error would drive it further into saturation (integrating in the other direction is allowed). The
+Anti-windup as Sec. VI describes it: the integrator is held when the command is outside the open
+interval (lo, hi) and the error would drive it further into saturation (integrating in the other
+direction is allowed). The command tested is this period's before the integrator moves; a command
+inside the limits integrates even when that step takes it past a limit (the output is clamped). The
 derivative is a backward-Euler difference of the error through a first-order low-pass filter of
 time constant ``tau_d`` (s). Vectorised over any number of independent loops (arrays of shape
 (n,)); ``dt`` is the controller period (s). Units follow the loop (e.g. rad in, rad out).
@@ -101,11 +103,10 @@ class PID:
                 raw = (e - prev[k]) / dt
                 deriv[k] = deriv[k] + self.alpha_d * (raw - deriv[k])
             base = ffs[k] + kp * e + kd * deriv[k]
-            trial = integral[k] + ki * e * dt
-            unclamped = base + trial
-            held = (unclamped > hi and ki * e > 0) or (unclamped < lo and ki * e < 0)
+            command = base + integral[k]
+            held = (command >= hi and ki * e > 0) or (command <= lo and ki * e < 0)
             if not held:
-                integral[k] = trial
+                integral[k] = integral[k] + ki * e * dt
             out.append(_clamp(base + integral[k], lo, hi))
         if prev is not None:
             self.deriv = np.array(deriv)
@@ -123,10 +124,12 @@ class PID:
         self.prev_error = e
         ff = np.asarray(feedforward, dtype=float)
         base = ff + g.kp * e + g.kd * self.deriv
+        # Sec. VI: the integrator is held while the command (this period's, with the integral
+        # so far) is outside the open interval (lo, hi) and integrating would push it further
+        # out; a command inside the limits integrates, up to the step that reaches a limit
+        command = base + self.integral
+        pushing_high = (command >= g.hi) & (g.ki * e > 0)
+        pushing_low = (command <= g.lo) & (g.ki * e < 0)
         trial = self.integral + g.ki * e * self.dt
-        unclamped = base + trial
-        # hold the integrator where the output saturates and integrating pushes further out
-        pushing_high = (unclamped > g.hi) & (g.ki * e > 0)
-        pushing_low = (unclamped < g.lo) & (g.ki * e < 0)
         self.integral = np.where(pushing_high | pushing_low, self.integral, trial)
         return np.minimum(np.maximum(base + self.integral, g.lo), g.hi)
