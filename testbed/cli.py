@@ -1,6 +1,7 @@
 """The ``testbed`` command line (the commands in README.md; the layers in docs/architecture.md).
 
-Exit codes: 0 success; 1 a run ended badly (crashed, diverged); 2 bad input (scenario, arguments).
+Exit codes: 0 success; 1 a run ended badly (crashed, diverged) or failed one of its specs
+(``specs:``, ``--spec``; ``testbed batch``: any run did); 2 bad input (scenario, arguments).
 ``testbed batch`` stopped by SIGINT / SIGTERM: 130 / 143 (the same command resumes it).
 Bad input never prints a traceback: one line ``error: FILE:LINE: FIELD: MESSAGE``
 (``testbed validate``: one such line per problem of a file, at most :data:`MAX_ERRORS`).
@@ -9,18 +10,20 @@ Bad input never prints a traceback: one line ``error: FILE:LINE: FIELD: MESSAGE`
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from testbed import __version__
 from testbed.errors import ScenarioError
 
 if TYPE_CHECKING:
+    from testbed.build import Built
     from testbed.telemetry.session import TelemetryOptions
 
 # Start-up: this module imports only the standard library and testbed.errors; each command
@@ -67,6 +70,10 @@ def _parser() -> argparse.ArgumentParser:
         help="override a scenario field by dotted path, e.g. --set formation.gamma=2",
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar or summary table")
+    run.add_argument("--spec", dest="specs", action="append", default=[], metavar="TEXT",
+                     help="a requirement on the summary, e.g. 'rms_position_error_steady_m <= "
+                     "6' (repeatable; added to the scenario's specs:; exit 1 when one "
+                     "fails)")  # fmt: skip
     rec = run.add_argument_group("recording (Rerun, MAVLink)")
     rec.add_argument("--spawn", action="store_true", help="start a Rerun viewer and stream to it")
     rec.add_argument(
@@ -82,6 +89,12 @@ def _parser() -> argparse.ArgumentParser:
         "--mavlink-udp", metavar="HOST:PORT", help="also stream MAVLink live over UDP "
         "(e.g. 127.0.0.1:14550 for a ground station; off by default)",
     )  # fmt: skip
+    pace = rec.add_mutually_exclusive_group()
+    pace.add_argument("--speed", type=float, metavar="K",
+                      help="pace the run to K simulated seconds per wall second (default: as "
+                      "fast as it goes); outputs are the same")  # fmt: skip
+    pace.add_argument("--realtime", action="store_true", help="pace the run to the wall clock "
+                      "(--speed 1)")  # fmt: skip
 
     batch = sub.add_parser("batch", help="run sweeps and seeds in parallel into a results table")
     batch.add_argument("scenarios", nargs="+", help="YAML files or shipped scenario names")
@@ -102,6 +115,50 @@ def _parser() -> argparse.ArgumentParser:
     batch.add_argument("--set", dest="overrides", action="append", default=[],
                        metavar="PATH=VALUE", help="override a field of every run")  # fmt: skip
     batch.add_argument("--quiet", action="store_true", help="no progress bar or closing table")
+    batch.add_argument("--spec", dest="specs", action="append", default=[], metavar="TEXT",
+                       help="a requirement checked on every run (repeatable; added to each "
+                       "scenario's specs:; exit 1 when a run fails one)")  # fmt: skip
+
+    fal = sub.add_parser("falsify", help="search a space of variants for runs that break a spec")
+    fal.add_argument("scenario", help="a YAML file or the name of a shipped scenario")
+    fal.add_argument("--space", type=Path, required=True,
+                     help="space file: bounded axes (uniform, integer, choice) by scenario path, "
+                     "or a shipped one's name (paper_link_wind)")  # fmt: skip
+    fal.add_argument("--spec", dest="specs", action="append", default=[], metavar="TEXT",
+                     help="a requirement to break, e.g. 'rms_position_error_steady_m <= 10' "
+                     "(repeatable; the scenario's specs: count too)")  # fmt: skip
+    fal.add_argument("--budget", type=int, required=True, help="evaluations (runs) to spend")
+    fal.add_argument(
+        "--sampler",
+        default="tpe",
+        metavar="NAME",
+        help="tpe (default), cmaes, or random (the baseline: uniform draws)",
+    )
+    fal.add_argument(
+        "--search-seed",
+        type=int,
+        default=0,
+        metavar="K",
+        help="seeds the sampler (default 0); the run seed is an axis: seed",
+    )
+    fal.add_argument("--workers", type=int,
+                     help="local worker processes (default: one per core)")  # fmt: skip
+    fal.add_argument("--scheduler", metavar="ADDRESS",
+                     help="a dask.distributed scheduler (tcp://HOST:PORT)")  # fmt: skip
+    fal.add_argument("--duration", type=float, help="override duration_s of every run (s)")
+    fal.add_argument("--set", dest="overrides", action="append", default=[],
+                     metavar="PATH=VALUE", help="override a field of every run")  # fmt: skip
+    fal.add_argument(
+        "--keep",
+        type=int,
+        default=1,
+        metavar="N",
+        help="counterexample files to write: the N worst violations (default 1)",
+    )
+    fal.add_argument("--record", choices=("none", "failed", "all"), default="none",
+                     help="Rerun recordings to keep per run (default none)")  # fmt: skip
+    fal.add_argument("--out", type=Path, required=True, help="search directory (a batch one)")
+    fal.add_argument("--quiet", action="store_true", help="no progress bar or closing lines")
 
     reg = sub.add_parser("regress", help="run the regression suite against stored baselines")
     reg.add_argument("suite", nargs="?", type=Path,
@@ -131,21 +188,166 @@ def _parser() -> argparse.ArgumentParser:
                        help="leave out the start-up rows (whole processes: a 1 s run, --help, "
                        "validate, against python -c loading JSBSim)")  # fmt: skip
 
-    plot = sub.add_parser("plot", help="write paper-style PNG figures of a run directory")
-    plot.add_argument("run_dir", type=Path, help="a run directory (with timeseries.parquet)")
-    plot.add_argument("--out", type=Path, help="folder for the PNGs (default RUN_DIR/plots)")
+    plot = sub.add_parser("plot", help="write PNG figures of a run or a batch directory")
+    plot.add_argument(
+        "run_dir",
+        type=Path,
+        metavar="DIR",
+        help="a run directory (paper-style figures) or a batch / falsify "
+        "directory (metrics against swept values, histograms, search progress)",
+    )
+    plot.add_argument("--out", type=Path, help="folder for the PNGs (default DIR/plots)")
+
+    compare = sub.add_parser("compare", help="side-by-side summary differences of two run "
+                             "directories and overlaid figures")  # fmt: skip
+    compare.add_argument("run_a", type=Path, metavar="RUN_A", help="a run directory (A)")
+    compare.add_argument("run_b", type=Path, metavar="RUN_B", help="a run directory (B)")
+    compare.add_argument("--out", type=Path, help="folder for differences.json and the figures "
+                         "(default ./compare-A-vs-B, -2, -3, ... when taken)")  # fmt: skip
+
+    veh = sub.add_parser(
+        "vehicles",
+        help="serve the scenario's aircraft as ArduPlane-like "
+        "MAVLink vehicles, paced to the wall clock (docs/flightline.md)",
+    )
+    veh.add_argument("scenario", nargs="?", help="a YAML file or a shipped scenario name "
+                     f"(default: {DEFAULT_SCENARIO_HELP}); plant: jsbsim")  # fmt: skip
+    veh.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        metavar="K",
+        help="K x real time (default 1); never changes the physics",
+    )
+    veh.add_argument("--base-port", type=int, default=14550, metavar="PORT",
+                     help="vehicle k (the leader k = 0) listens on PORT + 10 k (default 14550, "
+                     "as SITL; 0: free ports, printed)")  # fmt: skip
+    veh.add_argument(
+        "--bind",
+        default="127.0.0.1",
+        metavar="ADDRESS",
+        help="address to listen on (default 127.0.0.1)",
+    )
+    veh.add_argument(
+        "--out-udp",
+        metavar="HOST:PORT",
+        help="also send every vehicle's telemetry here (e.g. a ground station)",
+    )
+    veh.add_argument("--companion-sysid", type=int, default=255, metavar="ID",
+                     help="the only system id whose RC overrides are taken (SYSID_MYGCS, "
+                     "default 255)")  # fmt: skip
+    veh.add_argument("--out", type=Path, help="run directory (default runs/NAME-vehicles[-k])")
+    veh.add_argument("--force", action="store_true", help="replace an existing run directory")
+    veh.add_argument("--seed", type=int, help="override the scenario seed")
+    veh.add_argument("--duration", type=float, help="override duration_s (s, simulated)")
+    veh.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="PATH=VALUE",
+        help="override a scenario field by dotted path",
+    )
+    veh.add_argument("--quiet", action="store_true", help="no event lines while serving")
 
     val = sub.add_parser("validate", help="check scenarios and sweeps without running them")
     val.add_argument("scenarios", nargs="+",
                      help="YAML files (scenarios or sweeps, told apart by their keys) or shipped "
                      "scenario or sweep names")  # fmt: skip
     val.add_argument("--set", dest="overrides", action="append", default=[], metavar="PATH=VALUE")
+    val.add_argument("--spec", dest="specs", action="append", default=[], metavar="TEXT",
+                     help="also check these specs against each scenario")  # fmt: skip
     val.add_argument("--sweep", metavar="FILE",
                      help="also check every run this sweep makes of each scenario (as testbed "
                      "batch SCENARIO --sweep FILE would, without running)")  # fmt: skip
 
     sub.add_parser("list", help="the shipped scenarios, sweeps and aircraft, one line each")
+    _add_companion(sub)
     return p
+
+
+def _add_companion(sub: argparse._SubParsersAction) -> None:
+    """``testbed companion`` (testbed/flightline/companion.py; README, "From testbed to flight
+    line")."""
+    c = sub.add_parser("companion", help="the law and middle loop as a real-time MAVLink node "
+                       "driving vehicles by RC override")  # fmt: skip
+    c.add_argument("scenario", nargs="?", help="a YAML file or a shipped scenario name "
+                   f"(default: {DEFAULT_SCENARIO_HELP})")  # fmt: skip
+    c.add_argument("--agent", metavar="ID", help="drive only this follower (one process per "
+                   "aircraft); default: every follower (one process)")  # fmt: skip
+    c.add_argument("--vehicle", dest="vehicles", action="append", default=[],
+                   metavar="[ID=]URL", help="a vehicle's pymavlink connection (udpout:HOST:PORT, "
+                   "udpin:, tcp:, /dev/ttyUSB0,57600); default udpout:HOST:BASE+10k")  # fmt: skip
+    c.add_argument("--leader", metavar="URL", help="the leader vehicle (default "
+                   "udpout:HOST:BASE), or 'peer': relayed by a peer companion")  # fmt: skip
+    c.add_argument("--peer", dest="peers", action="append", default=[], metavar="ID=URL",
+                   help="with --agent: where a neighbour's companion listens "
+                   "(default udpout:HOST:PEER_BASE+10k)")  # fmt: skip
+    c.add_argument("--listen", metavar="URL", help="with --agent: where the neighbours' states "
+                   "arrive (default udpin:HOST:PEER_BASE+10k of this agent)")  # fmt: skip
+    c.add_argument("--host", default="127.0.0.1", help="host of the default endpoints")
+    c.add_argument("--base-port", type=int, default=14550, help="the leader vehicle's port; "
+                   "agent k's is BASE+10k, as testbed vehicles serves them")  # fmt: skip
+    c.add_argument("--peer-base-port", type=int, default=15550,
+                   help="agent k's companion listens on PEER_BASE+10k")  # fmt: skip
+    c.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="vehicle seconds per wall second (the vehicle server's --speed)",
+    )
+    c.add_argument("--sysid", type=int, default=255, help="our MAVLink system id (default 255, "
+                   "the ground-station id ArduPlane takes overrides from)")  # fmt: skip
+    c.add_argument("--compid", type=int, default=190, help="our MAVLink component id")
+    c.add_argument(
+        "--timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="wall seconds to wait for each vehicle's HEARTBEAT and first states",
+    )
+    c.add_argument("--duration", type=float, metavar="S", help="stop after S vehicle seconds")
+    c.add_argument("--start-at", type=float, metavar="T", help="connect now, send the first "
+                   "override at vehicle time T s (a hand-over at a set time)")  # fmt: skip
+    c.add_argument("--set", dest="overrides", action="append", default=[],
+                   metavar="PATH=VALUE", help="override a scenario field")  # fmt: skip
+    c.add_argument(
+        "--report-every",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="a status line every S wall seconds (default: only at the end)",
+    )
+    c.add_argument("--stats-json", type=Path, metavar="FILE",
+                   help="also write the closing figures to FILE")  # fmt: skip
+    c.add_argument("--quiet", action="store_true", help="no start-up lines")
+
+
+def cmd_companion(args: argparse.Namespace) -> int:
+    """``testbed companion`` (:func:`testbed.flightline.companion.run_companion`)."""
+    from testbed.flightline.companion import CompanionConfig, run_companion
+
+    names = (
+        "scenario",
+        "overrides",
+        "agent",
+        "vehicles",
+        "leader",
+        "peers",
+        "listen",
+        "host",
+        "base_port",
+        "peer_base_port",
+        "speed",
+        "sysid",
+        "compid",
+        "stats_json",
+        "quiet",
+    )
+    return run_companion(CompanionConfig(**{k: getattr(args, k) for k in names},
+                                         timeout_s=args.timeout, duration_s=args.duration,
+                                         start_at_s=args.start_at,
+                                         report_every_s=args.report_every))  # fmt: skip
 
 
 def _warn(messages: list[str], source: str) -> None:
@@ -243,6 +445,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
             continue
         try:
             built = load_and_build(name, args.overrides)
+            _apply_specs(built, args.specs)
             specs = expand([name], sweep, None, args.overrides) if sweep is not None else []
         except ScenarioError as exc:
             _print_errors(exc)
@@ -411,6 +614,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     try:
         built = load_and_build(args.scenario, args.overrides, args.seed, args.duration)
+        built = _apply_specs(built, args.specs)
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -427,6 +631,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     try:
         options = _telemetry_options(args, out_dir)
+        pacer = _pacer(args, built, lambda message: _warn([message], source))
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -438,7 +643,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                 built, out_dir, options, force=args.force,
                 progress=not args.quiet,  # a bar on a terminal, else periodic lines
                 rrd_in_run_dir=options.rrd is None and not args.no_rrd, run_name=str(out_dir),
-                warn=lambda message: _warn([message], source),
+                warn=lambda message: _warn([message], source), pacer=pacer,
             )  # fmt: skip
     except OutDirError as exc:  # found before the run: taken by another run, not writable
         print(f"error: --out {exc}", file=sys.stderr)
@@ -451,12 +656,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"error: {one_line(str(exc))}", file=sys.stderr)
         return EXIT_FAILED
     _warn([w for w in summary["warnings"] if w not in built.warnings], source)  # the run's own
+    if pacer is not None and pacer.report():
+        _warn([pacer.report()], source)
     if not args.quiet:
         _print_summary(summary, out_dir)
+        _print_specs(summary)
     failed = failed_outputs(summary, out_dir)  # a sink that could not write its file
     for line in failed:
         print(f"error: {line}", file=sys.stderr)
-    return EXIT_OK if summary["status"] == "completed" and not failed else EXIT_FAILED
+    ok = summary["status"] == "completed" and summary.get("specs_passed") is not False
+    return EXIT_OK if ok and not failed else EXIT_FAILED
 
 
 def _telemetry_options(args: argparse.Namespace, out_dir: Path) -> TelemetryOptions:
@@ -487,6 +696,28 @@ def _telemetry_options(args: argparse.Namespace, out_dir: Path) -> TelemetryOpti
                             tlog=not args.no_tlog, mavlink_udp=args.mavlink_udp)  # fmt: skip
 
 
+def _pacer(args: argparse.Namespace, built: Any, warn: Any) -> Any:
+    """The wall-clock pacer of ``--speed K`` / ``--realtime`` (:mod:`testbed.pacing`), None
+    without them; ValueError naming the flag when K is not > 0, or when ``--mavlink-udp`` is
+    asked of a plant that streams no MAVLink."""
+    if args.mavlink_udp is not None:
+        from testbed.assembly.registry import plant_kind
+
+        if not plant_kind(built.scenario.plant).aircraft:
+            raise ValueError(
+                f"--mavlink-udp: plant {built.scenario.plant} streams no MAVLink (only "
+                "aircraft runs, plant: jsbsim, have vehicles to stream)"
+            )
+    speed = 1.0 if args.realtime else args.speed
+    if speed is None:
+        return None
+    if not (math.isfinite(speed) and speed > 0):
+        raise ValueError(f"--speed: must be a number > 0 (simulated s per wall s), got {speed:g}")
+    from testbed.pacing import Pacer
+
+    return Pacer(speed, built.scenario.rates_hz.physics, warn=warn)
+
+
 def _batch_warning(message: str) -> None:
     print(f"warning: {message}", file=sys.stderr)
 
@@ -502,6 +733,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
     from testbed.batch.executors import Stop, max_workers, stop_on_signals
     from testbed.batch.runner import BatchError, closing_table, manifest_of, run_batch
     from testbed.batch.sweep import MAX_SEEDS, expand, load_sweep
+    from testbed.specs import batch_specs, spec_table
 
     started = time.monotonic()  # the batch's wall time counts the sweep's expansion too
     most = max_workers()
@@ -519,8 +751,9 @@ def cmd_batch(args: argparse.Namespace) -> int:
     try:
         sweep = load_sweep(args.sweep) if args.sweep is not None else None
         specs = expand(args.scenarios, sweep, args.seeds, base)
+        checks = batch_specs(args.specs, args.scenarios, base)
         manifest = manifest_of(args.scenarios, args.sweep, args.seeds, args.overrides,
-                               args.duration)  # fmt: skip
+                               args.duration, checks)  # fmt: skip
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -549,7 +782,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
                                 retry_failed=args.retry_failed,
                                 progress=not args.quiet and sys.stderr.isatty(), stop=stop,
                                 manifest=manifest, warn=_batch_warning,
-                                started=started)  # fmt: skip
+                                started=started, spec_texts=checks)  # fmt: skip
     except BatchError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -562,13 +795,24 @@ def cmd_batch(args: argparse.Namespace) -> int:
         return 128 + outcome.interrupted
     if not args.quiet:
         print(closing_table(outcome.rows))
+        if any(r.get("specs_passed") is not None for r in outcome.rows):
+            print(spec_table(outcome.rows))
         recovered = f", {outcome.recovered} recovered" if outcome.recovered else ""
         share = outcome.loop_share
         spent = (f"; wall {outcome.wall_time_s:.0f} s, {share:.0%} of {outcome.workers} "
                  "worker(s)' time in simulation loops" if share is not None else "")  # fmt: skip
         print(f"{outcome.ran} run(s) now, {outcome.skipped} already in the table{recovered}, "
               f"{outcome.failed} failed; table: {args.out / 'results.parquet'}{spent}")  # fmt: skip
-    return EXIT_OK if outcome.failed == 0 else EXIT_FAILED
+    failed_specs = any(r.get("specs_passed") is False for r in outcome.rows)
+    return EXIT_OK if outcome.failed == 0 and not failed_specs else EXIT_FAILED
+
+
+def cmd_falsify(args: argparse.Namespace) -> int:
+    """``testbed falsify``: :func:`testbed.batch.falsify.command` (exit 0 not falsified, 1
+    falsified, 2 bad input, 130 / 143 stopped: the same command resumes)."""
+    from testbed.batch.falsify import command
+
+    return command(args, warn=_batch_warning)
 
 
 def cmd_regress(args: argparse.Namespace) -> int:
@@ -599,6 +843,30 @@ def cmd_regress(args: argparse.Namespace) -> int:
     return EXIT_FAILED if bad else EXIT_OK
 
 
+def cmd_vehicles(args: argparse.Namespace) -> int:
+    """``testbed vehicles``: the scenario's aircraft as MAVLink vehicles
+    (:func:`testbed.flightline.vehicle_server.serve`)."""
+    from testbed.flightline.vehicle_server import ServeOptions, serve
+
+    options = ServeOptions(
+        args.scenario, args.overrides, args.seed, args.duration, args.speed, args.base_port,
+        args.bind, args.out_udp, args.companion_sysid,
+        args.out or _default_out(f"{_scenario_name(args.scenario)}-vehicles"), args.force,
+        args.quiet,
+    )  # fmt: skip
+    try:
+        return serve(options, lambda line: print(line, flush=True))
+    except ScenarioError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def _scenario_name(scenario: str | None) -> str:
+    """The folder-safe stem of a scenario argument (a file's stem, or the name as given)."""
+    name = Path(scenario).stem if scenario else DEFAULT_SCENARIO_HELP
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name) or "scenario"
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from testbed.bench import option_problem, run_bench, write_json
 
@@ -620,16 +888,51 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from testbed.telemetry.plots import make_plots
+    from testbed.batch.figures import plot_dir
 
     try:
-        paths = make_plots(args.run_dir, args.out)
+        paths = plot_dir(args.run_dir, args.out, warn=_batch_warning)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     for path in paths:
         print(path)
     return EXIT_OK
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from testbed.telemetry.compare import compare_runs
+
+    try:
+        out = compare_runs(args.run_a, args.run_b, args.out)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(out.text)
+    for note in out.notes:
+        print(f"note: {note}", file=sys.stderr)
+    for path in out.written:
+        print(path)
+    return EXIT_OK
+
+
+def _apply_specs(built: Built, texts: list[str]) -> Built:
+    """``built`` with the ``--spec`` texts added to its scenario's specs (testbed.specs);
+    ScenarioError (``--spec``) when one does not read or cannot apply to the scenario."""
+    if not texts:
+        return built
+    from testbed.specs import apply_cli_specs
+
+    return apply_cli_specs(built, texts)
+
+
+def _print_specs(summary: dict) -> None:
+    """One line per spec of the summary: PASS or FAIL, value, bound and margin."""
+    if summary.get("specs"):
+        from testbed.specs import format_result
+
+        for result in summary["specs"]:
+            print(format_result(result))
 
 
 def _fmt(value: object, spec: str) -> str:
@@ -667,7 +970,28 @@ def _print_summary(summary: dict, out_dir: Path) -> None:
            else f" (never formed{windows})")
         + f", inter-agent rms {_fmt(f['rms_interagent_error_m'], '.3f')} m"
     )  # fmt: skip
+    if s.get("safety"):
+        print(_safety_line(s["safety"]))
     print(f"run directory: {out_dir}")
+
+
+def _safety_line(safety: dict) -> str:
+    """One line: the minimum separation (pair, time, time below the threshold) and the closest
+    follower-leader distance of a summary's ``safety`` section."""
+    sep = safety.get("min_separation_m")
+    if sep is None:
+        head = "safety: min separation - (fewer than two aircraft)"
+    else:
+        pair = "-".join(safety.get("min_separation_pair") or [])
+        head = (f"safety: min separation {sep:.2f} m ({pair} at "
+                f"{_fmt(safety.get('min_separation_at_s'), '.1f')} s), "
+                f"{_fmt(safety.get('time_below_separation_threshold_s'), '.1f')} s below "
+                f"{_fmt(safety.get('separation_threshold_m'), 'g')} m")  # fmt: skip
+    lead = safety.get("min_leader_distance_m")
+    if lead is None:
+        return head
+    return (f"{head}; min leader distance {lead:.2f} m ({safety.get('min_leader_distance_agent')}"
+            f" at {_fmt(safety.get('min_leader_distance_at_s'), '.1f')} s)")  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -679,8 +1003,12 @@ def main(argv: list[str] | None = None) -> int:
         "list": cmd_list,
         "plot": cmd_plot,
         "batch": cmd_batch,
+        "falsify": cmd_falsify,
         "regress": cmd_regress,
         "bench": cmd_bench,
+        "companion": cmd_companion,
+        "compare": cmd_compare,
+        "vehicles": cmd_vehicles,
     }
     try:
         return handlers[args.command](args)

@@ -205,3 +205,218 @@ def agent_metrics(
         "max_speed_mps": float(np.max(s)),
         "speed_limit_violations": int(np.count_nonzero(outside)),
     }
+
+
+# ---------------------------------------------------------------------------------------------
+# Safety: separation between aircraft and the follower-leader distance
+
+LEADER_ID = "leader"
+"""The id the safety figures give an aircraft leader (``leader.aircraft`` when a follower is
+already called ``leader``), as the fleet and the tlogs name it."""
+
+_BLOCK_ELEMENTS = 1 << 21
+"""Pairwise differences are formed for this many floats of positions (K_block N m) at a time
+(16 MB), whatever the number of samples and pairs: memory stays bounded for large formations."""
+
+
+def sample_weights(t: Array) -> Array:
+    """The time (s) each sample of ``t`` (K,) stands for under sample and hold: t_{k+1} - t_k,
+    and 0 for the last sample (the run ends there). Sums over a set of samples are the time
+    during which the held value is in that set."""
+    w = np.zeros(len(t))
+    if len(t) > 1:
+        w[:-1] = np.diff(t)
+    return w
+
+
+def leader_id(follower_ids: list[str]) -> str:
+    """The aircraft leader's id in the safety figures: :data:`LEADER_ID` unless a follower has
+    that id (case-insensitively), then ``leader.aircraft``."""
+    taken = {i.casefold() for i in follower_ids}
+    return LEADER_ID if LEADER_ID not in taken else f"{LEADER_ID}.aircraft"
+
+
+def pair_distances(positions: Array, i: NDArray[np.intp], j: NDArray[np.intp]) -> Array:
+    """||p_i - p_j|| (m) per sample for the pairs (i[p], j[p]): positions (K, N, m) in E ->
+    (K, P)."""
+    with np.errstate(invalid="ignore", over="ignore"):  # a diverged run's inf/NaN -> NaN
+        diff = positions[:, i] - positions[:, j]
+        return np.sqrt(np.einsum("kpa,kpa->kp", diff, diff))
+
+
+def pairwise_separation(
+    t: Array, positions: Array, counted: NDArray[np.bool_], threshold_m: float
+) -> dict[str, Any]:
+    """Minimum separation of every pair of aircraft over the samples, and the time below the
+    threshold.
+
+    Args:
+        t: (K,) sample times (s).
+        positions: (K, N, m) true positions of the N aircraft in E (m).
+        counted: (K, N) whether each aircraft counts at each sample (False after an agent was
+            lost, ``lost_at_s``); a pair counts at a sample when both of its aircraft do, and
+            a non-finite distance (a diverged run's last sample) never counts.
+        threshold_m: the separation threshold (m).
+
+    Returns a dict of arrays over the P = N (N - 1) / 2 pairs i < j (``np.triu_indices``
+    order): ``i``, ``j`` (P,) aircraft indices; ``min_m`` (P,) each pair's smallest distance
+    (NaN: never counted); ``at_k`` (P,) the first sample index of that minimum (-1: never);
+    ``below_s`` (P,) the time the pair was closer than ``threshold_m`` (strictly), summed with
+    :func:`sample_weights`; and ``any_below_s`` (float), the time during which at least one
+    pair was closer than the threshold (not the sum of the pairs' times: two pairs below at the
+    same sample count that sample once). The samples are taken in blocks
+    (:data:`_BLOCK_ELEMENTS` floats of positions at a time), so memory is bounded for any N
+    and K.
+    """
+    k_all, n_all, m = positions.shape
+    i, j = np.triu_indices(n_all, 1)
+    p = len(i)
+    min_m = np.full(p, np.inf)
+    at_k = np.full(p, -1, dtype=np.int64)
+    below = np.zeros(p)
+    any_below = 0.0
+    w = sample_weights(t)
+    # the pairs (a, b > a) of each first member a are a contiguous run of the triu order, and
+    # their differences a slice minus a column (no gather); blocks of samples bound the memory
+    first = np.concatenate([[0], np.cumsum(np.arange(n_all - 1, 0, -1))]).astype(np.int64)
+    step = max(1, _BLOCK_ELEMENTS // max(n_all * m, 1))
+    for k0 in range(0, k_all if p else 0, step):
+        k1 = min(k_all, k0 + step)
+        block, alive, wk = positions[k0:k1], counted[k0:k1], w[k0:k1]
+        under_any = np.zeros(k1 - k0, dtype=bool)
+        for a in range(n_all - 1):
+            run = slice(int(first[a]), int(first[a + 1]))
+            with np.errstate(invalid="ignore", over="ignore"):  # a diverged run's inf/NaN
+                diff = block[:, a + 1 :] - block[:, a : a + 1]
+                dist = np.sqrt(np.einsum("kpa,kpa->kp", diff, diff))
+            ok = alive[:, a + 1 :] & alive[:, a : a + 1] & np.isfinite(dist)
+            dist = np.where(ok, dist, np.inf)
+            kb = np.argmin(dist, axis=0)
+            best = dist[kb, np.arange(dist.shape[1])]
+            better = best < min_m[run]
+            min_m[run] = np.where(better, best, min_m[run])
+            at_k[run] = np.where(better, k0 + kb, at_k[run])
+            under = dist < threshold_m
+            below[run] += wk @ under
+            under_any |= np.any(under, axis=1)
+        any_below += float(wk[under_any].sum())
+    min_m[~np.isfinite(min_m)] = np.nan
+    return {"i": i, "j": j, "min_m": min_m, "at_k": at_k, "below_s": below,
+            "any_below_s": any_below}  # fmt: skip
+
+
+def leader_distance(
+    q: Array, q_g: Array, counted: NDArray[np.bool_]
+) -> tuple[Array, NDArray[np.int64]]:
+    """Each follower's smallest distance ||q_i - q_g|| (m) to the leader over the samples it
+    counts (``counted`` (K, n): not yet lost; non-finite distances left out), and the first
+    sample index of it: q (K, n, m), q_g (K, m) true positions in E -> (n,) metres (NaN: no
+    sample) and (n,) indices (-1: none). q_g is the leader's position, the virtual leader's for
+    a virtual one."""
+    with np.errstate(invalid="ignore", over="ignore"):  # a diverged run's inf/NaN -> NaN
+        diff = q - q_g[:, None, :]
+        dist = np.sqrt(np.einsum("kna,kna->kn", diff, diff))
+    dist = np.where(counted & np.isfinite(dist), dist, np.inf)
+    if len(dist) == 0:
+        return np.full(q.shape[1], np.nan), np.full(q.shape[1], -1, dtype=np.int64)
+    k = np.argmin(dist, axis=0)
+    best = dist[k, np.arange(dist.shape[1])]
+    found = np.isfinite(best)
+    return np.where(found, best, np.nan), np.where(found, k, -1).astype(np.int64)
+
+
+def _num(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def safety_metrics(
+    t: Array,
+    q: Array,
+    q_g: Array,
+    counted: NDArray[np.bool_],
+    ids: list[str],
+    leader_is_aircraft: bool,
+    threshold_m: float,
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The summary's ``safety`` section and each follower's safety fields, from the true
+    positions at the recorded samples.
+
+    The aircraft are the n followers and, when ``leader_is_aircraft``, the leader (id
+    :func:`leader_id`, last); a virtual leader is a point, not an aircraft: it enters only the
+    follower-leader distance. The minima are over the recorded samples (the control rate,
+    T_s): between two samples a pair closing at v m/s can be up to about v T_s / 2 closer than
+    the recorded minimum.
+
+    Args:
+        t: (K,) sample times (s); q: (K, n, m) followers' true positions in E (m); q_g: (K, m)
+            the leader's true position (the virtual leader's for a virtual one).
+        counted: (K, n) whether each follower counts at each sample (not yet lost: a lost agent
+            leaves every figure after ``lost_at_s``); the leader always counts.
+        ids: the followers' ids (n).
+        threshold_m: ``metrics.separation_threshold_m`` (m).
+
+    Returns ``(safety, agents)``. ``safety``: ``min_separation_m`` (null with fewer than two
+    aircraft), ``min_separation_pair`` [id, id], ``min_separation_at_s``,
+    ``separation_threshold_m``, ``time_below_separation_threshold_s`` (the time during which
+    at least one pair is closer than the threshold, sample and hold, :func:`sample_weights`;
+    null with fewer than two aircraft), ``min_leader_distance_m``, ``min_leader_distance_agent``,
+    ``min_leader_distance_at_s``, and ``pairs``: per pair ``{id, pair, min_separation_m, at_s,
+    time_below_separation_threshold_s}`` (``id`` "a-b", so that batch tables name the columns).
+    ``agents``: per follower ``min_separation_m`` (to any other aircraft; null when none),
+    ``min_separation_to``, ``min_separation_at_s``, ``min_leader_distance_m``,
+    ``min_leader_distance_at_s``.
+    """
+    n = len(ids)
+    names = list(ids)
+    positions, alive = q, counted
+    if leader_is_aircraft:
+        names.append(leader_id(ids))
+        positions = np.concatenate([q, q_g[:, None, :]], axis=1)
+        alive = np.concatenate([counted, np.ones((len(t), 1), dtype=bool)], axis=1)
+    sep = pairwise_separation(t, positions, alive, threshold_m)
+    i, j, min_m, at_k = sep["i"], sep["j"], sep["min_m"], sep["at_k"]
+
+    def at_s(k: int) -> float | None:
+        return float(t[k]) if k >= 0 else None
+
+    pairs = [
+        {
+            "id": f"{names[a]}-{names[b]}",
+            "pair": [names[a], names[b]],
+            "min_separation_m": _num(min_m[p]),
+            "at_s": at_s(int(at_k[p])),
+            "time_below_separation_threshold_s": float(sep["below_s"][p]),
+        }
+        for p, (a, b) in enumerate(zip(i, j, strict=True))
+    ]
+    have_pair = bool(np.any(np.isfinite(min_m)))
+    best = int(np.nanargmin(min_m)) if have_pair else -1
+    lead_m, lead_k = leader_distance(q, q_g, counted)
+    have_lead = bool(np.any(np.isfinite(lead_m)))
+    closest = int(np.nanargmin(lead_m)) if have_lead else -1
+    safety = {
+        "min_separation_m": _num(min_m[best]) if have_pair else None,
+        "min_separation_pair": [names[i[best]], names[j[best]]] if have_pair else None,
+        "min_separation_at_s": at_s(int(at_k[best])) if have_pair else None,
+        "separation_threshold_m": float(threshold_m),
+        "time_below_separation_threshold_s": sep["any_below_s"] if len(i) else None,
+        "min_leader_distance_m": _num(lead_m[closest]) if have_lead else None,
+        "min_leader_distance_agent": ids[closest] if have_lead else None,
+        "min_leader_distance_at_s": at_s(int(lead_k[closest])) if have_lead else None,
+        "pairs": pairs,
+    }
+    agents = []
+    for a in range(n):
+        mine = np.flatnonzero((i == a) | (j == a))
+        values = min_m[mine]
+        row: dict[str, Any] = {"min_separation_m": None, "min_separation_to": None,
+                               "min_separation_at_s": None}  # fmt: skip
+        if np.any(np.isfinite(values)):
+            p = int(mine[np.nanargmin(values)])
+            other = int(j[p]) if i[p] == a else int(i[p])
+            row = {"min_separation_m": float(min_m[p]), "min_separation_to": names[other],
+                   "min_separation_at_s": at_s(int(at_k[p]))}  # fmt: skip
+        row["min_leader_distance_m"] = _num(lead_m[a])
+        row["min_leader_distance_at_s"] = at_s(int(lead_k[a]))
+        agents.append(row)
+    return safety, agents

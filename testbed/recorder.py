@@ -17,7 +17,8 @@ Array = NDArray[np.float64]
 class Recorder:
     """Samples the truth and the held law outputs at the control rate and at the end.
 
-    With ``keep_series`` False only what the summary needs is kept (error norms and speeds).
+    With ``keep_series`` False only what the summary needs is kept (error norms, speeds, and
+    the true positions q_i and q_g of the safety figures, :func:`testbed.metrics.safety_metrics`).
     ``columns``: the ``columns.<block>`` entries (:func:`testbed.bus.columns`) whose per-agent
     series join the time series, in the order of the blocks that write them.
     """
@@ -59,18 +60,19 @@ class Recorder:
         self.counted: NDArray[np.int_] | None = None
         self.s = np.zeros((k, n))
         self.s_d = np.zeros((k, n))
+        # true positions (E, m) of the followers and the leader: the summary's safety figures
+        self.q = np.zeros((k, n, m))
+        self.q_g = np.zeros((k, m))
         # Per-agent quantities other blocks put in their ``columns.<block>`` entries (name ->
         # (n,) array): packet ages, estimate errors, wind. Columns appear on first sight (NaN
         # before), in the order first seen.
         self.extra: dict[str, Array] = {}
         if keep_series:
-            self.q = np.zeros((k, n, m))
             self.q_des = np.zeros((k, n, m))
             self.zeta = np.zeros((k, n, m))
             self.zeta_g = np.zeros((k, n, m))
             self.u = np.zeros((k, n))
             self.pointing_error = np.zeros((k, n))
-            self.q_g = np.zeros((k, m))
             self.R_g = np.zeros((k, m, m))
             # the leader's attitude (roll, pitch, yaw; rad) when it is an aircraft, and the ages
             # of the newest data per directed graph edge (s), when there is a network
@@ -102,6 +104,8 @@ class Recorder:
         self.zeta_sum[k] = kept.sum(axis=0)
         self.zeta_sq_sum[k] = float(np.einsum("na,na->", kept, kept))
         self.s[k] = states.s
+        self.q[k] = states.q
+        self.q_g[k] = q_g
         if law is not None:
             self.s_d[k] = law.s_d
         for entry in self.columns:
@@ -111,11 +115,9 @@ class Recorder:
                     column = self.extra[name] = np.full((len(self.t), len(self.d)), np.nan)
                 column[k] = value
         if self.keep_series:
-            self.q[k] = states.q
             self.q_des[k] = q_des
             self.zeta[k] = zeta
             self.zeta_g[k] = zeta @ R_g
-            self.q_g[k] = q_g
             self.R_g[k] = R_g
             euler = bus.get(keys.RECORD_LEADER_EULER)
             if euler is not None:

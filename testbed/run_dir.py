@@ -556,6 +556,7 @@ def run_to_dir(
     keep_recordings: Literal["all", "failed"] = "all",
     run_name: str | None = None,
     warn: Callable[[str], None] | None = None,
+    pacer: Any = None,
 ) -> dict[str, Any]:
     """Run a built scenario and write its run directory ``out_dir``; returns the summary.
 
@@ -567,7 +568,8 @@ def run_to_dir(
     run completed. ``force`` replaces an existing run directory (:func:`out_dir_problem`);
     ``progress`` shows a progress bar; ``run_name`` names the Rerun recording (default
     ``out_dir``); ``warn`` receives the telemetry's warnings as they happen (a recording it
-    could not make, a viewer that is not there).
+    could not make, a viewer that is not there); ``pacer`` paces the loop to the wall clock
+    (:class:`testbed.pacing.Pacer`, :func:`testbed.runner.run_built`).
 
     Raises OutDirError (a FileExistsError) before running when ``out_dir`` cannot receive the
     run (:func:`out_dir_problem`, a folder that cannot be made, another run holding it). A run that
@@ -580,7 +582,7 @@ def run_to_dir(
     with _claim(out_dir, force) as target:
         return _run_claimed(built, out_dir, target, telemetry, force=force, progress=progress,
                             rrd_in_run_dir=rrd_in_run_dir, keep_recordings=keep_recordings,
-                            run_name=run_name, warn=warn)  # fmt: skip
+                            run_name=run_name, warn=warn, pacer=pacer)  # fmt: skip
 
 
 def _run_claimed(
@@ -595,6 +597,7 @@ def _run_claimed(
     keep_recordings: Literal["all", "failed"],
     run_name: str | None,
     warn: Callable[[str], None] | None,
+    pacer: Any = None,
 ) -> dict[str, Any]:
     """:func:`run_to_dir` once ``out_dir`` is held (``target``: where it really is)."""
     from testbed.assembly.telemetry import run_info
@@ -610,7 +613,7 @@ def _run_claimed(
             session = TelemetrySession(telemetry, run_info(built), staging / TLOG_DIR, warn)
         name = str(out_dir) if run_name is None else run_name
         out = run_built(built, keep_series=True, progress=progress, telemetry=session,
-                        run_name=name)  # fmt: skip
+                        run_name=name, pacer=pacer)  # fmt: skip
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise

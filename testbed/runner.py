@@ -25,11 +25,13 @@ from testbed.metrics import (
     interagent_rms,
     masked_rms,
     named_windows,
+    safety_metrics,
     steady_window,
 )
 from testbed.recorder import Recorder
 from testbed.scenario import Scenario
 from testbed.sim import Report, RunResult, Simulation
+from testbed.specs import add_spec_results
 
 SUMMARY_SCHEMA = "testbed.summary/1"
 
@@ -117,15 +119,19 @@ def run_built(
     progress: bool = False,
     telemetry: Any = None,
     run_name: str = "",
+    pacer: Any = None,
 ) -> RunOutput:
     """Run a built scenario to its end (or its first failure) and summarise it.
 
     ``telemetry`` (a :class:`testbed.telemetry.session.TelemetrySession`: Rerun recording,
     tlogs) is attached after every other block and only reads; the summary's block counts leave
-    out its blocks (``sink = True``), so recording never changes the outputs."""
-    sim, recorder = make_simulation(built, keep_series)
+    out its blocks (``sink = True``), so recording never changes the outputs. ``pacer`` (a
+    :class:`testbed.pacing.Pacer`) paces the loop to the wall clock from its progress callback,
+    outside every model: the outputs are those of an unpaced run."""
+    assembly = assemble(built, keep_series)
+    sim, recorder = assembly.simulation, assembly.recorder
     if telemetry is not None:
-        telemetry.attach(sim, recorder, run_name)
+        telemetry.attach(sim, recorder, run_name, handles=assembly.handles)
     bar = None
     start = time.perf_counter()
     if progress:  # a bar on a terminal, else periodic lines (a log has no use for a bar)
@@ -133,9 +139,12 @@ def run_built(
         bar = kind(built.scenario.name, built.scenario.duration_s,
                    built.scenario.rates_hz.physics, start)  # fmt: skip
     summary = None
+    callbacks = [c for c in (None if bar is None else bar.update, pacer) if c is not None]
+    if pacer is not None:
+        pacer.start()
     try:
         try:
-            result = sim.run(progress=bar.update if bar is not None else None)
+            result = sim.run(progress=_each(callbacks))
         finally:
             if bar is not None:
                 bar.close()
@@ -145,10 +154,31 @@ def run_built(
                 result.fire_counts.pop(b.name, None)
         summary = summarise(built, result, recorder, wall)
         add_reports(summary, sim.reports(recorder), result)
+        add_specs(summary, built.scenario)
     finally:
         if telemetry is not None:
             telemetry.finish(summary)
     return RunOutput(result, recorder, summary)
+
+
+def add_specs(summary: dict[str, Any], scenario: Scenario) -> None:
+    """The scenario's ``specs`` (and a run's ``--spec``, :func:`testbed.specs.with_specs`)
+    checked against the finished summary: ``summary["specs"]``, one entry per spec (spec,
+    field, passed, margin, value, where) and ``summary["specs_passed"]`` (None with no specs);
+    :func:`testbed.specs.add_spec_results`."""
+    add_spec_results(summary, scenario.specs)
+
+
+def _each(callbacks: list[Any]) -> Any:
+    """One progress callback calling each of ``callbacks`` in turn (None for none)."""
+    if len(callbacks) < 2:
+        return callbacks[0] if callbacks else None
+
+    def call(ticks: int) -> None:
+        for c in callbacks:
+            c(ticks)
+
+    return call
 
 
 SECTIONS = ("network", "failed", "faults")
@@ -188,8 +218,9 @@ def summarise(built: Built, result: RunResult, rec: Recorder, wall_s: float) -> 
 
     A follower lost by an ``agent_lost`` fault (the recorder's ``lost_at_s``) counts up to the
     sample of its loss and no further: its own figures, the formation's RMS and inter-agent RMS,
-    and when the formation first formed (``formation.formed_at_s``, :func:`formed_at`) all leave
-    its frozen aircraft out after that."""
+    the safety figures (separation, leader distance), and when the formation first formed
+    (``formation.formed_at_s``, :func:`formed_at`) all leave its frozen aircraft out after
+    that."""
     sc = built.scenario
     k = rec.count
     t = rec.t[:k]
@@ -226,6 +257,14 @@ def summarise(built: Built, result: RunResult, rec: Recorder, wall_s: float) -> 
         row["packets_sent"] = None  # no network model in this plant: links are ideal
         row["packets_received"] = None
         agents.append(row)
+    # separation and leader distance from the true positions (a lost agent left out after its
+    # loss); the leader is an aircraft only when it flies (jsbsim), else a point
+    safety, safety_rows = safety_metrics(
+        t, rec.q[:k], rec.q_g[:k], counted, list(built.graph.ids),
+        sc.plant == "jsbsim" and sc.leader.kind == "aircraft", sc.metrics.separation_threshold_m,
+    )  # fmt: skip
+    for row, fields in zip(agents, safety_rows, strict=True):
+        row.update(fields)
     steady, too_short = steady_window(t, sc.metrics.steady_after_s)
     masks, _ = named_windows(t, windows)
     whole = masked_rms(zeta_all, counted)  # all counted: the RMS of zeta_all.ravel(), bit for bit
@@ -260,6 +299,7 @@ def summarise(built: Built, result: RunResult, rec: Recorder, wall_s: float) -> 
                 None if rec.counted is None else rec.counted[:k],
             ),
         },
+        "safety": safety,
         "blocks": result.fire_counts,
         "warnings": list(built.warnings) + _run_warnings(sc, t, agents),
     }

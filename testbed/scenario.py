@@ -57,6 +57,7 @@ from testbed.limits import (
     size_text,
 )
 from testbed.sim import period_in_ticks
+from testbed.specs import MAX_SPECS, check_scenario_specs, read_spec
 
 # ---------------------------------------------------------------------------------------------
 # Field types
@@ -623,6 +624,11 @@ class Metrics(_Model):
     steady_after_s: NonNeg = 60.0
     recovery_hold_s: Annotated[float, BeforeValidator(_number), Field(ge=0, le=1e5)] = 10.0
     """After a fault, how long every agent must stay within the threshold to have recovered."""
+    separation_threshold_m: Annotated[float, BeforeValidator(_number), Field(gt=0, le=1e4)] = 5.0
+    """Aircraft closer than this (m, centre to centre) count in the summary's
+    ``safety.time_below_separation_threshold_s``. Default 5 m: two X8 wingspans (2 x 2.10 m,
+    ``wingspan`` in aircraft/skywalker_x8/skywalker_x8.xml) rounded up; two X8s side by side at
+    5 m still have 2.9 m between their wingtips."""
     windows: Annotated[
         dict[WindowName, tuple[WindowBound, WindowBound | None]],
         Field(max_length=MAX_RMS_WINDOWS),
@@ -632,9 +638,33 @@ class Metrics(_Model):
     A window with too few samples in the run gives null and an ``rms_window`` warning."""
 
 
+_SEPARATION_DEFAULT = Metrics.model_fields["separation_threshold_m"].default
+
+
 WARNING_IDS = ("proposition1", "no_leader_gain", "unused_environment", "virtual_leader",
                "steady_window", "rms_window", "unused_eta", "a1_violated")  # fmt: skip
 """The warnings a scenario can silence (``warnings.ignore``), as docs/scenarios.md lists them."""
+
+
+MavlinkId = Annotated[int, Field(ge=1, le=255, strict=True)]
+
+
+class MavlinkIdentity(_Model):
+    """Who the RC_CHANNELS_OVERRIDE frames come from: the companion computer's MAVLink system and
+    component ids (1-255). Each FBWA takes overrides from this system only (ArduPilot's
+    SYSID_MYGCS), the tlogs log the frames with them, and ``testbed companion`` sends as the
+    same ids. Defaults 255/190: a ground station's (SYSID_MYGCS's default 255, component
+    MAV_COMP_ID_MISSIONPLANNER), the frames' bytes as they always were. Give a system id
+    that no aircraft of the run has (they are 1..n, and n + 1 for a flying leader)."""
+
+    companion_system_id: MavlinkId = 255
+    companion_component_id: MavlinkId = 190
+
+
+class TelemetrySpec(_Model):
+    """The run's MAVLink identities (``mavlink``)."""
+
+    mavlink: MavlinkIdentity = MavlinkIdentity()
 
 
 class Warnings(_Model):
@@ -727,6 +757,15 @@ class NanFault(_Fault):
     block: Annotated[str, Field(min_length=1, max_length=100)]
 
 
+def _spec_text(value: str) -> str:
+    """A ``specs:`` entry must read as a spec (testbed.specs.read_spec); kept as written."""
+    read_spec(value)
+    return value
+
+
+SpecText = Annotated[str, AfterValidator(_spec_text)]
+
+
 Fault = Annotated[
     GpsOutageFault | LinkBlackoutFault | LeaderLinkLossFault | AgentSilentFault
     | AgentLostFault | ElevonStuckFault | MotorFailureFault | GustFault | NanFault,
@@ -755,7 +794,11 @@ class Scenario(_Model):
     tecs: TECSParamsSpec = TECSParamsSpec()  # type: ignore[valid-type]
     metrics: Metrics = Metrics()
     faults: Annotated[list[Fault], Field(max_length=1000)] = []
+    specs: Annotated[list[SpecText], Field(max_length=MAX_SPECS)] = []
+    """Requirements on the run's summary, ``FIELD OP BOUND`` (testbed.specs): checked after
+    the run into the summary's ``specs`` and ``specs_passed``."""
     warnings: Warnings = Warnings()
+    telemetry: TelemetrySpec = TelemetrySpec()
 
     @model_serializer(mode="wrap")
     def _dump(self, handler: SerializerFunctionWrapHandler) -> Any:
@@ -768,8 +811,16 @@ class Scenario(_Model):
             metrics = data.get("metrics")
             if isinstance(metrics, dict):
                 metrics.pop("windows", None)
+        if isinstance(data, dict) and self.metrics.separation_threshold_m == _SEPARATION_DEFAULT:
+            metrics = data.get("metrics")
+            if isinstance(metrics, dict):  # likewise the default separation threshold
+                metrics.pop("separation_threshold_m", None)
         if isinstance(data, dict) and not self.warnings.ignore:
             data.pop("warnings", None)
+        if isinstance(data, dict) and self.telemetry == TelemetrySpec():
+            data.pop("telemetry", None)  # likewise the default MAVLink identities
+        if isinstance(data, dict) and not self.specs:
+            data.pop("specs", None)  # run ids of scenarios without specs stay as they were
         if isinstance(data, dict) and self.middle_loop == "paper" and self.tecs == TECSParamsSpec():
             data.pop("middle_loop", None)  # likewise the Sec. VI loop with untouched TECS fields
             data.pop("tecs", None)
@@ -1382,6 +1433,7 @@ def check_fields(scenario: Scenario, source: str, node: yaml.Node | None = None)
             fail(("metrics", "windows", name), f"[{start:g}, {end:g}]: end_s must be after "
                  "start_s")  # fmt: skip
     _check_faults(scenario, fail)
+    check_scenario_specs(scenario, fail)  # agent ids, fault indices, window names
 
 
 def _check_run_limits(scenario: Scenario, control_ticks: int, fail: Any) -> None:

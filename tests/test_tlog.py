@@ -21,12 +21,11 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink2
 
-from testbed.assembly import params
+from testbed.assembly import assemble, params
 from testbed.assembly.telemetry import run_info
 from testbed.build import load_and_build
 from testbed.geodesy import Origin, ned_from_geodetic
 from testbed.plants.aircraft_fleet import FleetState
-from testbed.runner import make_simulation
 from testbed.telemetry.tlog import (
     EPOCH_US,
     TlogBlock,
@@ -37,7 +36,12 @@ from testbed.telemetry.tlog import (
 )
 
 DURATION_S = 20.0
-STATE_TYPES = ("GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD")
+STATE_TYPES = ("GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "SERVO_OUTPUT_RAW")
+OUTAGE = "faults=[{kind: gps_outage, agents: [uav2], start_s: 10, end_s: 12}]"
+"""uav2's receiver makes no fix from 10 s to 12 s: no GPS_RAW_INT then, SYS_STATUS GPS unhealthy."""
+FDM_READ = ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/throttle-cmd-norm",
+            "fcs/throttle-pos-norm", "propulsion/engine/current-amperes",
+            "fcs/x8/elevon-left-cmd-rad", "fcs/x8/elevon-right-cmd-rad")  # fmt: skip
 
 
 @dataclass
@@ -52,6 +56,13 @@ class Capture:
     euler: list[np.ndarray] = field(default_factory=list)
     frames: list[list[bytes]] = field(default_factory=list)  # per aircraft, each frame once
     pwm: list[np.ndarray] = field(default_factory=list)  # followers' (n, 3) PWM per control step
+    receiver: object = None  # the run's GNSS receivers (read after the tlog block, same tick)
+    fleet: list = field(default_factory=list)  # the JSBSim aircraft
+    fixes: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = field(
+        default_factory=list
+    )  # (t_fix, position, velocity, valid) per firing
+    fdm: list[np.ndarray] = field(default_factory=list)  # (aircraft, len(FDM_READ)) per firing
+    outage: list[np.ndarray] = field(default_factory=list)
     _last_tick: int = -1
     _last_sent: object = None
 
@@ -61,6 +72,10 @@ class Capture:
         self._last_tick = tick
         st = bus["aircraft"]
         self.t.append(t)
+        fix = self.receiver.latest(tick)
+        self.fixes.append((fix.t_fix_s, fix.position, fix.velocity, fix.valid))
+        self.outage.append(self.receiver.outage)
+        self.fdm.append(np.array([[a.fdm[p] for p in FDM_READ] for a in self.fleet]))
         self.position.append(st.position_m.copy())
         self.euler.append(st.euler_rad.copy())
         sent = list(bus["rc.frames"]) + list(bus.get("rc.frames.leader") or [])
@@ -86,13 +101,15 @@ class Run:
 
 
 def _run(directory: Path) -> Run:
-    built = load_and_build("paper_2019_rectangle", [], duration_s=DURATION_S)
+    built = load_and_build("paper_2019_rectangle", [OUTAGE], duration_s=DURATION_S)
     sc = built.scenario
-    sim, _ = make_simulation(built)
-    block = tlog_block(run_info(built), directory)
+    assembly = assemble(built)
+    sim, handles = assembly.simulation, assembly.handles
+    block = tlog_block(run_info(built), directory, handles=handles)
     control = sc.period_ticks(sc.rates_hz.control)
     assert block.period_ticks == control
-    capture = Capture(period_ticks=control)
+    capture = Capture(period_ticks=control, receiver=handles["gps.receiver"],
+                      fleet=handles["fleet.properties"])  # fmt: skip
     sim.blocks += [block, capture]
     with block:
         result = sim.run()
@@ -135,8 +152,13 @@ def test_message_counts(runs: tuple[Run, Run]) -> None:
         for kind in STATE_TYPES:
             assert counts[kind] == control_steps + 1, (path.name, kind)
         assert counts["HEARTBEAT"] == round(DURATION_S) + 1  # t = 0, 1, ..., 20 s
+        assert counts["SYS_STATUS"] == counts["HEARTBEAT"]
         assert counts["RC_CHANNELS_OVERRIDE"] == control_steps  # not again at the final sample
-        assert set(counts) == {*STATE_TYPES, "HEARTBEAT", "RC_CHANNELS_OVERRIDE"}
+        # a fix every 0.2 s measured at 0, 0.2, ..., 19.8 s (each is available 0.117 s later);
+        # uav2's receiver makes none at 10.0-11.8 s (the outage)
+        assert counts["GPS_RAW_INT"] == round(DURATION_S * 5) - (10 if k == 1 else 0)
+        assert set(counts) == {*STATE_TYPES, "HEARTBEAT", "RC_CHANNELS_OVERRIDE",
+                               "GPS_RAW_INT", "SYS_STATUS"}  # fmt: skip
         own = [m for m in msgs if m.get_type() != "RC_CHANNELS_OVERRIDE"]
         assert {(m.get_srcSystem(), m.get_srcComponent()) for m in own} == {(k + 1, 1)}
         seqs = [m.get_seq() for m in own]
@@ -206,6 +228,96 @@ def test_rc_overrides_are_the_frames_sent(runs: tuple[Run, Run]) -> None:
             np.testing.assert_array_equal(chans, pwm[:, k])
         throttle = [rc_throttle_pwm(f) for f in run.capture.frames[k]]
         assert throttle == chans[:, 2].tolist()
+
+
+def test_gps_raw_int_is_each_new_fix_of_the_receiver(runs: tuple[Run, Run]) -> None:
+    """One GPS_RAW_INT per fix the aircraft's receiver produced, logged at the first control
+    step that has it, with the fix's epoch, measured position and velocity (not the truth)."""
+    run = runs[0]
+    o = run.origin
+    m, n = o.radii()
+    tol_north = math.radians(1e-7) * m / 2 + 1e-9
+    tol_east = math.radians(1e-7) * n * math.cos(math.radians(o.lat_deg)) / 2 + 1e-9
+    for k, path in enumerate(run.paths):
+        want = []  # (logged at, epoch, position, velocity): the capture's own reading
+        last = math.nan
+        for t, (t_fix, pos, vel, valid) in zip(run.capture.t, run.capture.fixes, strict=True):
+            if valid[k] and t_fix[k] != last:
+                last = t_fix[k]
+                want.append((t, t_fix[k], pos[k], vel[k]))
+        msgs = _read(path, notimestamps=False)
+        gps = [x for x in msgs if x.get_type() == "GPS_RAW_INT"]
+        assert len(gps) == len(want) > 0
+        for x, (t, t_fix, pos, vel) in zip(gps, want, strict=True):
+            assert x._timestamp == pytest.approx((EPOCH_US + round(t * 1e6)) * 1e-6, abs=1e-6)
+            assert x.time_usec == EPOCH_US + round(t_fix * 1e6)
+            assert x.fix_type == 3 and x.satellites_visible > 0
+            got = ned_from_geodetic(o, x.lat * 1e-7, x.lon * 1e-7, x.alt / 1000.0)
+            assert abs(got[0] - pos[0]) <= tol_north and abs(got[1] - pos[1]) <= tol_east
+            assert abs(got[2] - pos[2]) <= 0.5e-3 + 1e-9
+            assert abs(x.vel / 100.0 - math.hypot(vel[0], vel[1])) <= 0.005 + 1e-9
+            cog = math.degrees(math.atan2(vel[1], vel[0])) % 360.0
+            assert abs((x.cog / 100.0 - cog + 180.0) % 360.0 - 180.0) <= 0.005 + 1e-9
+            # the default GNSS model: 1.5 m GM + 0.3 m white per horizontal axis
+            assert x.h_acc == round(1000 * math.sqrt(2 * (1.5**2 + 0.3**2)))
+        fix_times = [w[1] for w in want]
+        step = np.diff(fix_times)
+        np.testing.assert_allclose(step[step < 0.3], 0.2, atol=1e-9)  # 5 Hz, but the outage
+        if k == 1:  # uav2: the fixes measured in [10, 12) s are missing, none other
+            assert [round(a, 1) for a in fix_times if 9.9 < a < 12.1] == [12.0]
+
+
+def test_servo_output_raw_is_the_fbwa_through_arduplanes_elevon_mixer(
+    runs: tuple[Run, Run],
+) -> None:
+    """SERVO_OUTPUT_RAW servo1/2/3 = elevon left, right, throttle: decoded with ArduPlane's
+    mixer (MIXING_GAIN 0.5, +-400 us about 1500, PWM above trim = trailing edge up) they are the
+    elevon commands of the airframe's own mixer (fcs/x8/elevon-*-cmd-rad, +-30 deg, trailing
+    edge down) and the FBWA's throttle command."""
+    run = runs[0]
+    fdm = np.array(run.capture.fdm)  # (firings, aircraft, FDM_READ)
+    for k, path in enumerate(run.paths):
+        servo = [x for x in _read(path) if x.get_type() == "SERVO_OUTPUT_RAW"]
+        pwm = np.array([[x.servo1_raw, x.servo2_raw, x.servo3_raw, x.servo4_raw] for x in servo])
+        assert len(pwm) == len(fdm)
+        assert (pwm[:, 3] == 0).all()  # no output assigned
+        # 1 us = 0.15 deg; the airframe clips each elevon to +-30 deg, the PWM does not
+        lim = math.radians(30)
+        left_rad = np.clip(-(pwm[:, 0] - 1500) / 200.0 * lim, -lim, lim)
+        right_rad = np.clip(-(pwm[:, 1] - 1500) / 200.0 * lim, -lim, lim)
+        tol = 0.5 / 200.0 * math.radians(30) + 1e-9
+        np.testing.assert_allclose(left_rad, fdm[:, k, 5], atol=tol)
+        np.testing.assert_allclose(right_rad, fdm[:, k, 6], atol=tol)
+        np.testing.assert_allclose(pwm[:, 2], 1000 + 1000 * fdm[:, k, 2], atol=0.5 + 1e-9)
+        assert np.ptp(pwm[:, 0]) > 20 and np.ptp(pwm[:, 1]) > 20  # the elevons do move
+        assert [x.time_usec for x in servo] == [round(t * 1e6) for t in run.capture.t]
+
+
+def test_sys_status_battery_and_gps_health(runs: tuple[Run, Run]) -> None:
+    """SYS_STATUS once a second: the GPS healthy but while uav2's receiver is out; the battery
+    at the motor model's 15.8 V, its current the ESC's throttle x motor current."""
+    run = runs[0]
+    gps_bit = mavlink2.MAV_SYS_STATUS_SENSOR_GPS
+    fdm = np.array(run.capture.fdm)
+    times = np.array(run.capture.t)
+    for k, path in enumerate(run.paths):
+        status = [x for x in _read(path, notimestamps=False) if x.get_type() == "SYS_STATUS"]
+        assert len(status) == round(DURATION_S) + 1
+        for x in status:
+            t = x._timestamp - EPOCH_US * 1e-6
+            i = int(np.argmin(np.abs(times - t)))
+            assert x.onboard_control_sensors_present & gps_bit
+            out = bool(run.capture.outage[i][k])
+            assert out == (k == 1 and 10.0 <= t < 12.0)
+            assert bool(x.onboard_control_sensors_health & gps_bit) == (not out)
+            assert x.voltage_battery == 15800 and x.battery_remaining == -1
+            current = max(0.0, fdm[i, k, 3] * fdm[i, k, 4])  # a windmilling prop: no charge
+            assert x.current_battery == pytest.approx(100 * current, abs=0.5 + 1e-9)
+            # never more than the 79.7 A of full throttle held static (X8 facts, JSBSim check)
+            assert 0 <= x.current_battery <= 7970
+        # every aircraft starts trimmed in level flight at 18 m/s: 12.3 A from the battery
+        # (X8 facts: S10's operating point, throttle 0.547, motor 22.5 A at 8.64 V)
+        assert status[0].current_battery == pytest.approx(1230, rel=0.05)
 
 
 def test_two_runs_are_byte_identical(runs: tuple[Run, Run]) -> None:
@@ -341,3 +453,49 @@ def test_udp_output_is_rate_limited_and_never_raises() -> None:
         assert udp.dropped == 2
     with pytest.raises(ValueError):
         UdpMavlinkOutput(max_rate_hz=0.0)
+
+
+# --- the companion's MAVLink identity ---------------------------------------------------------
+
+
+def _rc_sources(path: Path) -> set[tuple[int, int]]:
+    return {(m.get_srcSystem(), m.get_srcComponent()) for m in _read(path)
+            if m.get_type() == "RC_CHANNELS_OVERRIDE"}  # fmt: skip
+
+
+def test_overrides_follow_the_companion_identity(tmp_path: Path) -> None:
+    """``telemetry.mavlink`` sets the overrides' source ids; the FBWAs take them from that
+    system, so the flight is the default one's, bit for bit, and only the frames' ids differ."""
+    from testbed.cli import main
+
+    args = ["paper_2019_rectangle", "--duration", "3", "--quiet", "--no-rrd"]
+    ids = ["--set", "telemetry.mavlink.companion_system_id=200",
+           "--set", "telemetry.mavlink.companion_component_id=191"]  # fmt: skip
+    assert main(["run", *args, "--out", str(tmp_path / "default")]) == 0
+    assert main(["run", *args, *ids, "--out", str(tmp_path / "ids")]) == 0
+    for name in ("uav1", "uav2", "leader"):
+        assert _rc_sources(tmp_path / "default" / "tlog" / f"{name}.tlog") == {(255, 190)}
+        assert _rc_sources(tmp_path / "ids" / "tlog" / f"{name}.tlog") == {(200, 191)}
+    a = (tmp_path / "default" / "timeseries.parquet").read_bytes()
+    assert a == (tmp_path / "ids" / "timeseries.parquet").read_bytes()
+    # the default identity is left out of the recorded scenario (run ids stay as they were)
+    assert "telemetry" not in (tmp_path / "default" / "scenario.yaml").read_text()
+    assert "companion_system_id: 200" in (tmp_path / "ids" / "scenario.yaml").read_text()
+
+
+@pytest.mark.parametrize(
+    ("value", "expected"),
+    [("0", "greater than or equal to 1"), ("256", "less than or equal to 255"),
+     ("1.5", "integer")],
+)  # fmt: skip
+def test_companion_ids_out_of_range_exit_2(tmp_path: Path, capsys, value: str,
+                                           expected: str) -> None:  # fmt: skip
+    from testbed.cli import main
+
+    for field_name in ("companion_system_id", "companion_component_id"):
+        code = main(["run", "paper_2019_rectangle", "--out", str(tmp_path / "x"), "--quiet",
+                     "--set", f"telemetry.mavlink.{field_name}={value}"])  # fmt: skip
+        err = [x for x in capsys.readouterr().err.splitlines() if x.startswith("error")]
+        assert code == 2 and len(err) == 1, err
+        assert f": telemetry.mavlink.{field_name}: " in err[0] and expected in err[0]
+        assert "Traceback" not in err[0]

@@ -84,11 +84,14 @@ def assemble(built: Any, keep_series: bool = True) -> Parts:
     ]
     recorder = Recorder(built.d, control, sc.n_ticks // control + 1, sc.rates_hz.physics,
                         keep_series, columns=recorder_columns(head))  # fmt: skip
+    gcs = companion_identity(sc)[0]  # the FBWAs take overrides from the companion only
     if systems:  # the FBWA flies inside the FDMs; only the frames are decoded here
-        autopilot: Any = RcInputBlock(n + flying_leader, control, rc_initial, frame_keys=frame_keys)
+        autopilot: Any = RcInputBlock(n + flying_leader, control, rc_initial, frame_keys=frame_keys,
+                                      accept_from=gcs)  # fmt: skip
     else:
         ticks = sc.period_ticks(autopilot_hz)
-        autopilot = FBWABlock(n + flying_leader, ticks, autopilot_hz, fbwa, rc_initial, frame_keys)
+        autopilot = FBWABlock(n + flying_leader, ticks, autopilot_hz, fbwa, rc_initial, frame_keys,
+                              accept_from=gcs)  # fmt: skip
     ids = [a.id for a in sc.agents] + (["leader"] if flying_leader else [])
     plant = AircraftFleet(fleet, ids, pwm_properties=(ENGAGED, *PWM) if systems else ())
     handles["fleet"] = plant
@@ -106,11 +109,19 @@ def _middle_loop(sc: Any, n: int, fbwa: Any, control: int) -> Any:
         from testbed.autopilot.tecs import TECSMiddleLoop
         from testbed.autopilot.tecs_block import TECSMiddleLoopBlock
 
-        return TECSMiddleLoopBlock(TECSMiddleLoop(n, dt, tecs_params(sc.tecs), fbwa), control, n)
+        loop = TECSMiddleLoop(n, dt, tecs_params(sc.tecs), fbwa, source=companion_identity(sc))
+        return TECSMiddleLoopBlock(loop, control, n)
     from testbed.autopilot.middle_loop import MiddleLoop
     from testbed.autopilot.middle_loop_block import MiddleLoopBlock
 
-    return MiddleLoopBlock(MiddleLoop(n, dt, fbwa=fbwa), control, n)
+    return MiddleLoopBlock(MiddleLoop(n, dt, fbwa=fbwa, source=companion_identity(sc)), control, n)
+
+
+def companion_identity(sc: Any) -> tuple[int, int]:
+    """(system, component) ids the RC overrides of scenario ``sc`` are sent as and taken from
+    (``telemetry.mavlink``; 255, 190 by default)."""
+    ids = sc.telemetry.mavlink
+    return int(ids.companion_system_id), int(ids.companion_component_id)
 
 
 def fbwa_systems(sc: Any) -> tuple[str, ...]:
@@ -171,4 +182,4 @@ def _aircraft_leader(built: Any, fleet: list, origin: Any, dirs: Any, control: i
     else:
         signals = AircraftLeaderBlock(index, control, LeaderEstimator(T, spec.estimator_tau_s))
     fbwa = fbwa_params(sc.autopilot.params)  # the leader's stick mapping is its FBWA's
-    return [signals, LeaderGuidanceBlock(guidance, index, control, fbwa)]
+    return [signals, LeaderGuidanceBlock(guidance, index, control, fbwa, companion_identity(sc))]

@@ -6,6 +6,7 @@ are taken from the built scenario, once, before the run.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 from testbed.assembly.params import fbwa_params
@@ -54,4 +55,23 @@ def run_info(built: Built) -> RunInfo:
         scenario_json=sc.model_dump_json(),
         scenario_json_indented=sc.model_dump_json(indent=2),
         source=str(built.source or ""),
+        gps_period_ticks=sc.period_ticks(sc.gps_hz),
+        gps_accuracy=_gps_accuracy(env.gps),
+    )
+
+
+def _gps_accuracy(spec: object | None) -> tuple[float, float, float]:
+    """The 1-sigma accuracy a receiver of GNSS model ``spec`` (``environment.gps``) would claim:
+    (horizontal position, radial, m; vertical, m; horizontal velocity, radial, m/s), from the
+    Gauss-Markov and white sigmas of :class:`testbed.environment.sensors.gps.GpsParams`; zeros
+    without a model."""
+    if spec is None:
+        return (0.0, 0.0, 0.0)
+    from testbed.assembly.params import gps_params
+
+    p = gps_params(spec)
+    return (
+        math.sqrt(2.0 * (p.position_sigma_m**2 + p.white_sigma_m**2)),
+        math.sqrt(p.vertical_sigma_m**2 + p.white_vertical_sigma_m**2),
+        math.sqrt(2.0) * p.velocity_sigma_mps,
     )

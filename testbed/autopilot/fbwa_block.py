@@ -19,7 +19,7 @@ import numpy as np
 
 from testbed import bus as keys
 from testbed.autopilot.fbwa import FBWA, FBWAParams
-from testbed.autopilot.rc_override import MalformedFrameError, RcOverrideDecoder
+from testbed.autopilot.rc_override import GCS_SYSTEM_ID, MalformedFrameError, RcOverrideDecoder
 from testbed.sim import Bus
 
 
@@ -34,11 +34,13 @@ class RcFrames:
     """The PWM in force per aircraft, from the newest RC override frames on the bus."""
 
     def __init__(self, n: int, initial_pwm: tuple[float, float, float],
-                 frame_keys: tuple[str, ...]) -> None:  # fmt: skip
+                 frame_keys: tuple[str, ...],
+                 accept_from: int = GCS_SYSTEM_ID) -> None:  # fmt: skip
         """``frame_keys``: bus keys whose frame lists, concatenated in order, cover aircraft
-        0..n-1 (e.g. the followers' middle loop, then a leader's guidance)."""
+        0..n-1 (e.g. the followers' middle loop, then a leader's guidance); ``accept_from``:
+        the one system id overrides are taken from (ArduPilot's SYSID_MYGCS)."""
         self.frame_keys = frame_keys
-        self.decoders = [RcOverrideDecoder(system_id=k + 1) for k in range(n)]
+        self.decoders = [RcOverrideDecoder(k + 1, accept_from) for k in range(n)]
         self.pwm = np.tile(np.asarray(initial_pwm, dtype=float), (n, 1))  # roll, pitch, thr
         self._last_frames: tuple | None = None
 
@@ -86,13 +88,14 @@ class FBWABlock:
         params: FBWAParams | None = None,
         initial_pwm: tuple[float, float, float] | None = None,
         frame_keys: tuple[str, ...] = (keys.RC_FRAMES,),
+        accept_from: int = GCS_SYSTEM_ID,
     ) -> None:
-        """``frame_keys`` as :class:`RcFrames`; ``initial_pwm`` (us) defaults to
-        :func:`neutral_pwm` of ``params``."""
+        """``frame_keys`` and ``accept_from`` as :class:`RcFrames`; ``initial_pwm`` (us)
+        defaults to :func:`neutral_pwm` of ``params``."""
         self.period_ticks = period_ticks
         self.inputs = (*frame_keys, keys.AIRCRAFT)
         self.fbwa = FBWA(n, rate_hz, params)
-        self.rc = RcFrames(n, initial_pwm or neutral_pwm(params), frame_keys)
+        self.rc = RcFrames(n, initial_pwm or neutral_pwm(params), frame_keys, accept_from)
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
         self.rc.update(bus)
@@ -130,12 +133,13 @@ class RcInputBlock:
         period_ticks: int,
         initial_pwm: tuple[float, float, float] | None = None,
         frame_keys: tuple[str, ...] = (keys.RC_FRAMES,),
+        accept_from: int = GCS_SYSTEM_ID,
     ) -> None:
-        """``frame_keys`` as :class:`RcFrames`; ``initial_pwm`` (us) defaults to
-        :func:`neutral_pwm` of the default parameters."""
+        """``frame_keys`` and ``accept_from`` as :class:`RcFrames`; ``initial_pwm`` (us)
+        defaults to :func:`neutral_pwm` of the default parameters."""
         self.period_ticks = period_ticks
         self.inputs = tuple(frame_keys)
-        self.rc = RcFrames(n, initial_pwm or neutral_pwm(), frame_keys)
+        self.rc = RcFrames(n, initial_pwm or neutral_pwm(), frame_keys, accept_from)
         self._written = False
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:

@@ -18,14 +18,16 @@ class LeaderGuidanceBlock:
     outputs = (keys.LEADER_GUIDANCE, keys.RC_FRAMES_LEADER)
     checked = (keys.LEADER_GUIDANCE,)  # (roll, pitch targets (rad), throttle)
 
-    def __init__(self, guidance, index: int, period_ticks: int, params) -> None:
+    def __init__(self, guidance, index: int, period_ticks: int, params,
+                 source: tuple[int, int] | None = None) -> None:  # fmt: skip
+        """``source``: the overrides' (system, component) ids (default 255, 190)."""
         from testbed.autopilot.rc_override import RcOverrideEncoder
 
         self.guidance = guidance
         self.index = index
         self.period_ticks = period_ticks
         self.params = params
-        self.encoder = RcOverrideEncoder(target_system=index + 1)
+        self.encoder = RcOverrideEncoder(index + 1, *(source or ()))
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
         from testbed.autopilot.fbwa import pitch_pwm, roll_pwm, throttle_pwm

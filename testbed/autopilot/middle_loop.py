@@ -141,10 +141,12 @@ class MiddleLoop:
         fbwa: FBWAParams | None = None,
         target_systems: list[int] | None = None,
         kernels: str | None = None,
+        source: tuple[int, int] | None = None,
     ) -> None:
         """``kernels``: ``"kernel"`` (the compiled :func:`~testbed.loop_kernels.
         middle_loop_kernel`) or ``"numpy"`` (:meth:`step_reference`) for :meth:`step`; None
-        takes :data:`testbed.arrays.KERNELS`. Both give the same bits."""
+        takes :data:`testbed.arrays.KERNELS`. Both give the same bits. ``source``: the
+        overrides' (system, component) ids (default 255, 190)."""
         self.p = params or MiddleLoopParams()
         self.fbwa = fbwa or FBWAParams()
         self.n = n
@@ -152,7 +154,7 @@ class MiddleLoop:
         self.roll = CourseLoop(n, self.p.roll, dt)
         self.throttle = PID(n, self.p.throttle, dt)
         systems = target_systems or list(range(1, n + 1))
-        self.encoders = [RcOverrideEncoder(target_system=s) for s in systems]
+        self.encoders = [RcOverrideEncoder(s, *(source or ())) for s in systems]
         self.kernel = use_kernels(kernels)
         self._compiled: tuple | None = None  # the kernel and its fixed arguments
         if self.kernel:  # loaded (or compiled, once) now: not inside the first control period

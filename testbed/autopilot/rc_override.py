@@ -38,17 +38,25 @@ class RcOverride:
 
 
 class RcOverrideEncoder:
-    """Builds frames from one sender (a middle loop on a companion computer)."""
+    """Builds frames from one sender (a middle loop on a companion computer), as MAVLink system
+    ``source_system``, component ``source_component`` (the scenario's
+    ``telemetry.mavlink.companion_system_id`` / ``companion_component_id``; defaults 255/190)."""
 
-    def __init__(self, target_system: int, source_system: int = GCS_SYSTEM_ID) -> None:
+    def __init__(
+        self, target_system: int, source_system: int = GCS_SYSTEM_ID,
+        source_component: int | None = None,
+    ) -> None:  # fmt: skip
         self.source_system = source_system
+        self.source_component = (
+            COMPANION_COMPONENT_ID if source_component is None else source_component
+        )
         self.target_system = target_system
         self.seq = 0  # the MAVLink sequence number of the next frame (0..255)
 
     def encode(self, roll_pwm: int, pitch_pwm: int, throttle_pwm: int) -> bytes:
         """A MAVLink 2 frame with channels 1-3 set and 4-8 ignored. PWM must fit uint16."""
         frame = RC_CHANNELS_OVERRIDE.pack(
-            self.seq, self.source_system, _COMPONENT,
+            self.seq, self.source_system, self.source_component,
             (int(roll_pwm), int(pitch_pwm), int(throttle_pwm), IGNORE, IGNORE, IGNORE, IGNORE,
              IGNORE, self.target_system, 1),
         )  # fmt: skip
@@ -82,6 +90,8 @@ class RcOverrideDecoder:
         return RcOverride(value(values[0]), value(values[1]), value(values[2]), source)
 
 
-_COMPONENT = 190  # the component id the overrides have always carried (MAV_COMP_ID_MISSIONPLANNER)
+COMPANION_COMPONENT_ID = 190
+"""The component id the overrides carry by default (MAV_COMP_ID_MISSIONPLANNER, what they have
+always carried)."""
 _LAYOUTS = {RC_CHANNELS_OVERRIDE.msg_id: RC_CHANNELS_OVERRIDE}
 _TARGET = RC_CHANNELS_OVERRIDE.index("target_system")

@@ -461,16 +461,18 @@ class TECSMiddleLoop:
         fbwa: FBWAParams | None = None,
         roll: PIDGains | None = None,
         target_systems: list[int] | None = None,
+        source: tuple[int, int] | None = None,
     ) -> None:
         """``roll``: the course loop's gains (default: the Sec. VI loop's,
-        :class:`~.middle_loop.MiddleLoopParams`)."""
+        :class:`~.middle_loop.MiddleLoopParams`); ``source``: the overrides' (system,
+        component) ids (default 255, 190)."""
         self.fbwa = fbwa or FBWAParams()
         self.tecs = TECS(n, dt, params, self.fbwa)
         self.p = self.tecs.p
         self.dt = float(dt)
         self.roll = CourseLoop(n, roll or MiddleLoopParams().roll, dt)
         systems = target_systems or list(range(1, n + 1))
-        self.encoders = [RcOverrideEncoder(target_system=s) for s in systems]
+        self.encoders = [RcOverrideEncoder(s, *(source or ())) for s in systems]
         self._last_speed: Array | None = None
 
     def step(

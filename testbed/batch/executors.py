@@ -1,10 +1,12 @@
 """Where the runs of a batch execute: local worker processes, or a Dask cluster.
 
-Both take a picklable job function and a list of jobs and call ``on_done(job, result, error)``
-in the parent as each job finishes, in completion order: ``result`` is what the function
+Both take a picklable job function and a list of jobs (``run``), or a callable that hands out
+the next job when a worker is free (``stream``: the ask-and-tell loop of a search, which knows
+its next point only after the results that came in are told), and call ``on_done(job, result,
+error)`` in the parent as each job finishes, in completion order: ``result`` is what the function
 returned, or ``error`` (a one-line text) when the job raised or its worker process died. A dead
 worker costs only the job it was running: the others carry on (the local pool starts a new
-worker; Dask reschedules on its own).
+worker; Dask reschedules on its own). ``run`` is ``stream`` over the list (:func:`job_feed`).
 
 - :class:`LocalExecutor`: ``workers`` processes (``spawn``: a clean interpreter each, no state
   copied from the parent), one job at a time each, fed over pipes. Its parent watches every
@@ -45,6 +47,9 @@ from multiprocessing.connection import Connection, wait
 from typing import Any, Protocol
 
 OnDone = Callable[[Any, Any, str | None], None]
+NextJob = Callable[[], Any]
+"""Called when a worker is free: the job to run there, or None when there is none to hand out
+now (a stream ends once nothing runs and it still gives None)."""
 
 #: Exit code of a local worker stopped by SIGTERM (from the batch, or because the batch died).
 STOPPED_EXIT = 143
@@ -123,6 +128,13 @@ class Executor(Protocol):
 
     def close(self) -> None:
         """Release the workers."""
+
+
+def job_feed(jobs: Sequence[Any]) -> NextJob:
+    """A job list as a stream: each call hands out the next job, then None (it never waits on a
+    result). The jobs are not None."""
+    it = iter(jobs)
+    return lambda: next(it, None)
 
 
 def _error_text(exc: BaseException) -> str:
@@ -229,9 +241,21 @@ class LocalExecutor:
         on_done: OnDone,
         stop: Stop | None = None,
     ) -> None:
-        """Run every job (see the module docstring); returns early when ``stop`` is set, with
-        the jobs not reported left undone."""
-        pending = list(reversed(jobs))
+        """Run every job (see the module docstring): :meth:`stream` over the list; returns early
+        when ``stop`` is set, with the jobs not reported left undone."""
+        self.stream(fn, job_feed(jobs), on_done, stop)
+
+    def stream(
+        self,
+        fn: Callable[[Any], Any],
+        next_job: NextJob,
+        on_done: OnDone,
+        stop: Stop | None = None,
+    ) -> None:
+        """Run ``fn(job)`` for each job ``next_job`` hands out, one at a time per worker (started
+        as jobs come, up to ``workers``); ``on_done`` is called in this process as each finishes,
+        before the freed worker gets its next job. Returns when ``next_job`` gives None with
+        nothing running, or early when ``stop`` is set, the jobs not reported left undone."""
         pool: list[tuple[Any, Connection]] = []
         busy: dict[int, Any] = {}  # worker slot -> its job
         deadline: float | None = None
@@ -239,13 +263,24 @@ class LocalExecutor:
         def stopping() -> bool:
             return stop is not None and stop.requested
 
+        def fill() -> None:
+            """A job for every free worker, the workers it needs started before any job is sent
+            (so they start up side by side)."""
+            handed = []
+            while not stopping() and len(busy) < self.workers:
+                job = next_job()
+                if job is None:
+                    break
+                slot = next((s for s in range(len(pool)) if s not in busy), len(pool))
+                if slot == len(pool):
+                    pool.append(self._start(fn))
+                busy[slot] = job
+                handed.append(slot)
+            for slot in handed:
+                pool[slot][1].send(busy[slot])
+
         try:
-            for _ in range(min(self.workers, len(jobs))):
-                pool.append(self._start(fn))
-            for slot, (_, conn) in enumerate(pool):
-                if pending and not stopping():
-                    busy[slot] = pending.pop()
-                    conn.send(busy[slot])
+            fill()
             while busy:
                 if stopping():
                     assert stop is not None
@@ -270,11 +305,8 @@ class LocalExecutor:
                             continue  # stopped with the batch: left for a resume
                         result, error = None, f"worker process died (exit code {code})"
                         pool[slot] = self._start(fn)
-                        proc, conn = pool[slot]
                     on_done(job, result, error)
-                    if pending and not stopping():
-                        busy[slot] = pending.pop()
-                        conn.send(busy[slot])
+                fill()
             if busy:  # stopped: terminate the rest, keep any result that raced in
                 self._terminate([pool[s][0] for s in busy])
                 for slot, job in list(busy.items()):
@@ -345,31 +377,64 @@ class DaskExecutor:
         on_done: OnDone,
         stop: Stop | None = None,
     ) -> None:
+        """Every job of the list (:meth:`stream` over it), each task keyed ``testbed-run-<the
+        job's key>``."""
+        last = len(jobs) - 1
+        self._loop(fn, job_feed(jobs), on_done, stop,
+                   lambda job, k: f"testbed-run-{getattr(job, 'key', last - k)}")  # fmt: skip
+
+    def stream(
+        self,
+        fn: Callable[[Any], Any],
+        next_job: NextJob,
+        on_done: OnDone,
+        stop: Stop | None = None,
+    ) -> None:
         """Keep one job per worker thread of the cluster submitted (a stop has no queue to drain),
-        report each as it completes. On ``stop``: submit no more, wait up to ``grace_s`` for
-        the running ones, cancel the rest and close a LocalCluster this executor made (its
-        worker processes end; tasks already executing on a remote cluster's workers may still
-        finish and write their run directories, which a resume records)."""
+        each asked of ``next_job`` as a task ends and after ``on_done`` was called for it; each
+        task keyed ``testbed-search-<the job's key>-<jobs handed out before it>`` (a job handed
+        out again is a new task). Returns when ``next_job`` gives None with nothing running. On
+        ``stop``: submit no more, wait up to ``grace_s`` for the running ones, cancel the rest
+        and close a LocalCluster this executor made (its worker processes end; tasks already
+        executing on a remote cluster's workers may still finish and write their run
+        directories, which a resume records)."""
+        self._loop(fn, next_job, on_done, stop,
+                   lambda job, k: f"testbed-search-{getattr(job, 'key', k)}-{k}")  # fmt: skip
+
+    def _loop(
+        self,
+        fn: Callable[[Any], Any],
+        next_job: NextJob,
+        on_done: OnDone,
+        stop: Stop | None,
+        task_key: Callable[[Any, int], str],
+    ) -> None:
+        """:meth:`stream`, the k-th job handed out (from 0) submitted as ``task_key(job, k)``."""
         from dask.distributed import wait as wait_futures
 
-        todo = list(reversed(jobs))
         futures: dict[Any, Any] = {}
         deadline: float | None = None
+        asked = 0
 
         def stopping() -> bool:
             return stop is not None and stop.requested
 
         try:
-            while todo or futures:
-                while todo and len(futures) < self._slots() and not stopping():
-                    job = todo.pop()
-                    key = f"testbed-run-{getattr(job, 'key', len(todo))}"
+            while True:
+                while len(futures) < self._slots() and not stopping():
+                    job = next_job()
+                    if job is None:
+                        break
+                    key = task_key(job, asked)
+                    asked += 1
                     futures[self.client.submit(fn, job, key=key, pure=False)] = job
+                if not futures:
+                    return
                 if stopping():
                     assert stop is not None
                     if deadline is None:
                         deadline = time.monotonic() + self.grace_s
-                    if not futures or stop.urgent or time.monotonic() >= deadline:
+                    if stop.urgent or time.monotonic() >= deadline:
                         break
                 try:
                     done, _ = wait_futures(list(futures), timeout=_POLL_S,

@@ -50,8 +50,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from testbed import __version__
 from testbed.batch.executors import Executor, Stop
 from testbed.batch.table import (
@@ -65,6 +63,7 @@ from testbed.batch.table import (
     read_results,
     write_results,
 )
+from testbed.specs import spec_columns
 
 try:
     import fcntl
@@ -73,8 +72,8 @@ except ImportError:  # not POSIX: no lock
 
 __all__ = [
     "JOURNAL", "LOCK", "MANIFEST", "RESULTS", "RESULTS_CSV", "BatchError", "BatchOutcome", "Job",
-    "clean_staging", "closing_table", "manifest_of", "read_results", "run_batch", "run_job",
-    "write_results",
+    "clean_staging", "closing_table", "finished_summary", "locked_dir", "manifest_of",
+    "read_results", "result_row", "run_batch", "run_job", "write_results",
 ]  # fmt: skip
 MANIFEST = "batch.json"
 MANIFEST_SCHEMA = "testbed.batch/1"
@@ -86,6 +85,7 @@ _TABLE_TMP = re.compile(r"\.(results\.parquet|results\.csv|batch\.json)\.tmp-(\d
 KEY_METRICS = (
     "formation.rms_position_error_m",
     "formation.rms_interagent_error_m",
+    "safety.min_separation_m",
 )
 
 
@@ -96,6 +96,7 @@ class Job:
     spec: Any  # testbed.batch.sweep.RunSpec
     run_dir: str
     record: str  # none | failed | all
+    spec_texts: tuple[str, ...] = ()  # the batch's --spec, added to the scenario's specs:
 
     @property
     def key(self) -> str:
@@ -110,10 +111,12 @@ def run_job(job: Job) -> dict[str, Any]:
     os.environ.setdefault("CI", "1")  # no Rerun analytics from batch workers
     from testbed.build import load_and_build
     from testbed.run_dir import run_to_dir
+    from testbed.specs import with_specs
     from testbed.telemetry.session import TelemetryOptions
 
     spec = job.spec
-    built = load_and_build(spec.scenario, list(spec.overrides), spec.seed)
+    built = with_specs(load_and_build(spec.scenario, list(spec.overrides), spec.seed),
+                       job.spec_texts)  # fmt: skip
     record = job.record in ("all", "failed") and built.scenario.dimension == 3
     return run_to_dir(
         built, Path(job.run_dir), TelemetryOptions(tlog=False) if record else None, force=True,
@@ -123,7 +126,8 @@ def run_job(job: Job) -> dict[str, Any]:
 
 
 def flatten(summary: dict[str, Any]) -> dict[str, Any]:
-    """The summary's scalar figures as ``a.b.c`` columns (agents keyed by their id)."""
+    """The summary's scalar figures as ``a.b.c`` columns (agents keyed by their id); the specs'
+    results as ``spec.K.*`` columns (:func:`testbed.specs.spec_columns`)."""
     out: dict[str, Any] = {}
 
     def walk(prefix: str, value: Any) -> None:
@@ -138,11 +142,19 @@ def flatten(summary: dict[str, Any]) -> dict[str, Any]:
             out[prefix] = value
         # lists of numbers (speed limits, warnings) stay in summary.json
 
-    walk("", {k: v for k, v in summary.items() if k not in ("blocks", "warnings", "schema")})
+    walk("", {k: v for k, v in summary.items()
+              if k not in ("blocks", "warnings", "schema", "specs")})  # fmt: skip
+    out.update(spec_columns(summary))
     return out
 
 
-def _row(job: Job, summary: dict[str, Any] | None, error: str | None, wall: float) -> dict:
+def result_row(job: Job, summary: dict[str, Any] | None, error: str | None,
+               wall: float | None = None) -> dict[str, Any]:  # fmt: skip
+    """The results-table row of one run (the module docstring's columns): ``summary`` is None
+    when the run raised or its worker died (``error``: why); ``wall`` the run's wall time (s),
+    by default its summary's ``wall_time_s`` (NaN when it has none)."""
+    if wall is None:
+        wall = _wall(summary)
     spec = job.spec
     row: dict[str, Any] = {
         "run_id": spec.run_id,
@@ -164,6 +176,9 @@ def _row(job: Job, summary: dict[str, Any] | None, error: str | None, wall: floa
     return row
 
 
+_row = result_row  # the old name (tests/test_batch_journal.py, scripts/bench_batch.py)
+
+
 # ---------------------------------------------------------------------------------------------
 # The batch directory: what it holds (batch.json), who writes it (the lock), stale staging
 
@@ -174,10 +189,12 @@ def manifest_of(
     seeds: int | None,
     overrides: Sequence[str],
     duration_s: float | None,
+    spec_texts: Sequence[str] = (),
 ) -> dict[str, Any]:
     """``batch.json``: what a batch is, as given on the command line: each scenario's resolved
-    path and the SHA-256 of its file, the sweep file's, ``--seeds``, ``--set``, ``--duration``
-    and the testbed version. Two batches with equal manifests have the same runs."""
+    path and the SHA-256 of its file, the sweep file's, ``--seeds``, ``--set``, ``--duration``,
+    ``--spec`` (``specs``, only when given) and the testbed version. Two batches with equal
+    manifests have the same runs."""
     from testbed.batch.sweep import resolve_sweep_path
     from testbed.scenario import resolve_scenario_path
 
@@ -193,6 +210,7 @@ def manifest_of(
         "seeds": seeds,
         "overrides": list(overrides),
         "duration_s": duration_s,
+        **({"specs": list(spec_texts)} if spec_texts else {}),
     }
 
 
@@ -216,6 +234,7 @@ def _manifest_differences(now: dict[str, Any], then: dict[str, Any]) -> list[str
                 out.append(f"{label} {names(a_list)} now, {names(b_list)} there")
     for key, label, default in (("seeds", "--seeds", "not given"),
                                 ("overrides", "--set", "none"),
+                                ("specs", "--spec", "none"),
                                 ("duration_s", "--duration", "not given")):  # fmt: skip
         a, b = now.get(key), then.get(key)
         if a != b:
@@ -255,6 +274,22 @@ def _check_manifest(out_dir: Path, manifest: dict[str, Any] | None) -> None:
     tmp = out_dir / f".{MANIFEST}.tmp-{os.getpid()}"
     tmp.write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
     tmp.replace(path)
+
+
+@contextlib.contextmanager
+def locked_dir(out_dir: Path, check_manifest: Callable[[Path], None]) -> Iterator[None]:
+    """One session's hold on a batch directory: ``DIR/runs`` created (BatchError when it cannot
+    be), ``DIR/.lock`` held while inside (BatchError when another process holds it), then
+    ``check_manifest(DIR)`` (refuses a ``DIR`` that holds something else, records the manifest
+    in a new one) and stale staging removed (:func:`clean_staging`) before the body runs."""
+    try:
+        (out_dir / "runs").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BatchError(f"--out {out_dir}: cannot create it ({exc.strerror or exc})") from None
+    with _locked(out_dir):
+        check_manifest(out_dir)
+        clean_staging(out_dir)
+        yield
 
 
 @contextlib.contextmanager
@@ -332,7 +367,7 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def _finished(job: Job) -> dict[str, Any] | None:
+def finished_summary(job: Job) -> dict[str, Any] | None:
     """The summary of a complete run directory of ``job`` (None when there is none)."""
     path = Path(job.run_dir) / "summary.json"
     try:
@@ -398,6 +433,7 @@ def run_batch(
     manifest: dict[str, Any] | None = None,
     warn: Callable[[str], None] | None = None,
     started: float | None = None,
+    spec_texts: Sequence[str] = (),
 ) -> BatchOutcome:
     """Run ``specs`` (RunSpecs) not yet in ``DIR``'s table; each finished run is appended to the
     table's journal (:class:`testbed.batch.table.ResultsTable`), the table written at the end.
@@ -409,19 +445,14 @@ def run_batch(
     off but whose run directory is complete), staging is cleaned, and the outcome says
     ``interrupted``. ``started``: a :func:`time.monotonic` reading the session's wall time
     counts from (default: now; the command line passes its own start, so the expansion of the
-    sweep counts). Raises :class:`BatchError` (nothing run) for a ``DIR`` that cannot be used.
+    sweep counts). ``spec_texts``: specs (``--spec``) every run checks besides its scenario's
+    (:class:`Job`). Raises :class:`BatchError` (nothing run) for a ``DIR`` that cannot be used.
     """
     started = time.monotonic() if started is None else started
     out_dir = Path(out_dir)
-    try:
-        (out_dir / "runs").mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise BatchError(f"--out {out_dir}: cannot create it ({exc.strerror or exc})") from None
-    with _locked(out_dir):
-        _check_manifest(out_dir, manifest)
-        clean_staging(out_dir)
+    with locked_dir(out_dir, lambda folder: _check_manifest(folder, manifest)):
         outcome = _run_locked(specs, out_dir, executor, record, retry_failed, progress, job_fn,
-                              stop, warn)  # fmt: skip
+                              stop, warn, tuple(spec_texts))  # fmt: skip
         outcome.wall_time_s = time.monotonic() - started
         if manifest is not None:
             _add_session(out_dir, outcome.timing(), warn)
@@ -453,6 +484,7 @@ def _run_locked(
     job_fn: Callable[[Job], Any],
     stop: Stop | None,
     warn: Callable[[str], None] | None,
+    spec_texts: tuple[str, ...] = (),
 ) -> BatchOutcome:
     table = ResultsTable(out_dir, warn)
     rows = table.rows
@@ -464,7 +496,7 @@ def _run_locked(
 
     def record_row(job: Job, summary: Any, error: str | None) -> None:
         nonlocal failed, loop_s
-        row = _row(job, summary, error, _wall(summary))
+        row = result_row(job, summary, error)
         if row["status"] != "completed":
             failed += 1
         if math.isfinite(row["wall_time_s"]):
@@ -483,10 +515,10 @@ def _run_locked(
             old = rows.get(spec.run_id)
             if old is not None and not (retry_failed and old.get("status") != "completed"):
                 continue
-            job = Job(spec, str(out_dir / "runs" / spec.run_id), record)
-            summary = _finished(job) if old is None else None
+            job = Job(spec, str(out_dir / "runs" / spec.run_id), record, spec_texts)
+            summary = finished_summary(job) if old is None else None
             if summary is not None:  # finished, but the batch stopped before recording it
-                table.add(_row(job, summary, None, _wall(summary)))
+                table.add(result_row(job, summary, None))
                 recovered += 1
                 continue
             todo.append(job)
@@ -503,7 +535,7 @@ def _run_locked(
         if bar is not None:
             bar.close()
         for job in todo:  # the result was cut off, but the run directory is complete
-            if job.key not in recorded and (summary := _finished(job)) is not None:
+            if job.key not in recorded and (summary := finished_summary(job)) is not None:
                 record_row(job, summary, None)
         clean_staging(out_dir)
         table.close(force=not todo and bool(rows))
@@ -523,12 +555,17 @@ def _wall(summary: dict[str, Any] | None) -> float:
 
 
 def closing_table(rows: list[dict[str, Any]], metrics: Sequence[str] = KEY_METRICS) -> str:
-    """Median and spread (min-max) of the key metrics per value of each swept path."""
+    """Median, interquartile range (q25-q75) and range [min, max] of the key metrics per value
+    of each swept path, over the completed runs (the statistics of ``testbed plot``:
+    :func:`testbed.telemetry.batch_series.spread`); a group with failed runs (status not
+    ``completed``, left out of its statistics) ends with their statuses."""
+    from testbed.telemetry.batch_series import is_failed, metric_value, spread
+
     swept = sorted({k for r in rows for k in r if k.startswith("swept.")})
     lines = []
     header = f"{'swept':<40} {'value':>12} {'runs':>5} {'failed':>6}"
     for m in metrics:
-        header += f" {m.split('.')[-1][:22] + ' median [min, max]':>38}"
+        header += f" {m.split('.')[-1][:18] + ' median (iqr) [min, max]':>42}"
     lines.append(header)
     groups = [("(all)", "", rows)] if not swept else []
     for path in swept:
@@ -540,12 +577,17 @@ def closing_table(rows: list[dict[str, Any]], metrics: Sequence[str] = KEY_METRI
         bad = sum(1 for r in group if r.get("status") != "completed")
         line = f"{path:<40} {value:>12} {len(group):>5} {bad:>6}"
         for m in metrics:
-            xs = np.array([r[m] for r in group if isinstance(r.get(m), int | float)], float)
-            xs = xs[np.isfinite(xs)]
-            cell = (
-                "-" if len(xs) == 0 else (f"{np.median(xs):.2f} [{xs.min():.2f}, {xs.max():.2f}]")
-            )
-            line += f" {cell:>38}"
+            p = spread(metric_value(r, m) for r in group if not is_failed(r))
+            cell = "-" if p.n == 0 else (f"{p.median:.2f} ({p.q25:.2f}-{p.q75:.2f}) "
+                                         f"[{p.min:.2f}, {p.max:.2f}]")  # fmt: skip
+            line += f" {cell:>42}"
+        if bad:
+            statuses: dict[str, int] = {}
+            for r in group:
+                if is_failed(r):
+                    statuses[str(r.get("status"))] = statuses.get(str(r.get("status")), 0) + 1
+            line += "  failed (not in the statistics): " + ", ".join(
+                f"{n} {k}" for k, n in sorted(statuses.items()))  # fmt: skip
         lines.append(line)
     return "\n".join(lines)
 

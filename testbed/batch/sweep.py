@@ -365,18 +365,11 @@ class _Parser:
         if kind not in DISTRIBUTIONS:
             raise self.fail(loc, where, f"unknown distribution {_show(kind)} (expected {usage})")
         if kind == "choice":
-            items = self.values(args, (*loc, kind), where, what="choice")
-            self.no_repeats([(Setting(path, v, where),) for v in items], (*loc, kind), where)
+            items = self.choices(path, args, (*loc, kind), where)
             return Distribution(path, kind, tuple(items), where, line)
         names = ("low", "high") if kind == "uniform" else ("mean", "sigma")
         shape = f"{kind} needs [{', '.join(names)}]"
-        if not isinstance(args, list) or len(args) != 2:
-            raise self.fail(loc, where, f"{shape}, got {_show(args)}")
-        for v in args:
-            if isinstance(v, bool) or not isinstance(v, int | float):
-                raise self.fail(loc, where, f"{shape} (numbers), got {_show(args)}")
-            if not math.isfinite(v):
-                raise self.fail(loc, where, f"{shape}: NaN and infinities are not allowed")
+        self.pair(args, loc, where, shape)
         a, b = float(args[0]), float(args[1])
         if kind == "uniform" and not a < b:
             raise self.fail(loc, where, f"{shape} with low < high, got [{a:g}, {b:g}]")
@@ -427,6 +420,24 @@ class _Parser:
             if problem is not None:
                 raise self.fail((*loc, k), where, f"entry {k}: {problem}")
         return values
+
+    def choices(self, path: str, args: Any, loc: tuple[Any, ...], where: str) -> list[Any]:
+        """The values of a ``choice`` of ``path`` (:meth:`values`, no two equal)."""
+        items = self.values(args, loc, where, what="choice")
+        self.no_repeats([(Setting(path, v, where),) for v in items], loc, where)
+        return items
+
+    def pair(self, args: Any, loc: tuple[Any, ...], where: str, shape: str) -> list[Any]:
+        """``args`` as a list of two finite numbers (``shape`` opens each error: ``uniform needs
+        [low, high]``)."""
+        if not isinstance(args, list) or len(args) != 2:
+            raise self.fail(loc, where, f"{shape}, got {_show(args)}")
+        for v in args:
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise self.fail(loc, where, f"{shape} (numbers), got {_show(args)}")
+            if not math.isfinite(v):
+                raise self.fail(loc, where, f"{shape}: NaN and infinities are not allowed")
+        return args
 
     def no_repeats(self, entries: list[tuple[Setting, ...]], loc: tuple[Any, ...], where: str):
         """Equal steps of an axis would be equal runs."""

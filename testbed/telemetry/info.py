@@ -57,6 +57,11 @@ class RunInfo:
         scenario_json: the resolved scenario as compact JSON (identifies the recording).
         scenario_json_indented: the same, indented by 2 (shown in the scenario document).
         source: the scenario file (its text is shown in the scenario document; "" for none).
+        gps_period_ticks: physics ticks per GNSS epoch (``rates_hz.gps``, 5 Hz by default; 0:
+            not given), the rate of the tlogs' GPS_RAW_INT.
+        gps_accuracy: the GNSS model's 1-sigma errors as a receiver would claim them
+            (horizontal position, m, radial; vertical position, m; horizontal velocity, m/s,
+            radial); zeros without a GNSS model.
     """
 
     scenario_name: str
@@ -85,6 +90,8 @@ class RunInfo:
     scenario_json: str
     scenario_json_indented: str
     source: str = ""
+    gps_period_ticks: int = 0
+    gps_accuracy: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @property
     def n(self) -> int:

@@ -9,6 +9,9 @@
   ||zeta_i|| (Fig. 3);
 * ``speeds.png``: speed s_i and desired speed s_d,i per agent;
 * ``error_norms.png``: ||zeta_i|| against time with the steady-state RMS;
+* ``separation.png``: the distance between each pair of aircraft (the followers, and the leader
+  when it is an aircraft) against time with ``metrics.separation_threshold_m`` and the minimum
+  marked, and each follower's distance to the leader (:func:`separation_series`);
 * ``attitude.png`` and ``environment.png`` when the run recorded those columns.
 
 Everything the figures annotate comes from the run directory: the summary, the series, and the
@@ -53,6 +56,7 @@ FIGURES = (
     "relative_position.png",
     "speeds.png",
     "error_norms.png",
+    "separation.png",
     "attitude.png",
     "environment.png",
 )
@@ -101,6 +105,8 @@ class RunData:
     threshold_m: float | None = None
     steady_after_s: float | None = None
     offsets: Array | None = None  # (n, m) d_i from the run's scenario
+    leader_aircraft: bool = False  # the leader flies (jsbsim plant, leader.kind aircraft)
+    separation_threshold_m: float | None = None
     colours: list[str] = field(default_factory=list)
 
     @property
@@ -121,11 +127,14 @@ class RunData:
         return all(name in self.cols and np.isfinite(self.cols[name]).any() for name in names)
 
 
-def make_plots(run_dir: Path, out_dir: Path | None = None) -> list[Path]:
+def make_plots(
+    run_dir: Path, out_dir: Path | None = None, only: tuple[str, ...] | None = None
+) -> list[Path]:
     """Write the run's figures as PNG files into ``out_dir`` (default ``run_dir / "plots"``).
 
-    Returns the paths written, in the order of :data:`FIGURES`. Raises ValueError naming the path
-    and what is missing when ``run_dir`` is not a readable run directory with series.
+    Returns the paths written, in the order of :data:`FIGURES`; ``only`` (names of
+    :data:`FIGURES`) writes those alone. Raises ValueError naming the path and what is missing
+    when ``run_dir`` is not a readable run directory with series.
     """
     run = load_run(Path(run_dir))
     out = Path(out_dir) if out_dir is not None else run.run_dir / "plots"
@@ -139,11 +148,14 @@ def make_plots(run_dir: Path, out_dir: Path | None = None) -> list[Path]:
         ("relative_position.png", _relative_position),
         ("speeds.png", _speeds),
         ("error_norms.png", _error_norms),
+        ("separation.png", _separation),
         ("attitude.png", _attitude),
         ("environment.png", _environment),
     ]
     written = []
     for name, maker in makers:
+        if only is not None and name not in only:
+            continue
         with mpl.rc_context(STYLE):
             fig = maker(run)
             if fig is None:
@@ -225,6 +237,8 @@ def load_run(run_dir: Path) -> RunData:
     run.threshold_m = scenario.metrics.convergence_threshold_m
     run.steady_after_s = scenario.metrics.steady_after_s
     run.offsets = np.array([offsets[i] for i in ids], dtype=np.float64)
+    run.leader_aircraft = scenario.plant == "jsbsim" and scenario.leader.kind == "aircraft"
+    run.separation_threshold_m = scenario.metrics.separation_threshold_m
     return run
 
 
@@ -526,6 +540,134 @@ def _error_norms(run: RunData) -> Figure:
     else:
         ax.legend(loc="upper right", ncol=2)
     ax.set_title(_title(run, f"position error norms; RMS {_rms_text(run)}"))
+    fig.tight_layout()
+    return fig
+
+
+@dataclass
+class SeparationSeries:
+    """Distances of a run from its series: ``pairs`` (K, P) between the aircraft ``names[i[p]]``
+    and ``names[j[p]]`` (the followers, then the leader when it is an aircraft), ``leader`` (K, n)
+    each follower to the leader (the virtual leader's point for a virtual one); NaN where an
+    agent no longer counts (after its ``lost_at_s``) or the position is not finite."""
+
+    names: list[str]
+    i: NDArray[np.intp]
+    j: NDArray[np.intp]
+    pairs: Array
+    leader: Array
+
+    @property
+    def labels(self) -> list[str]:
+        return [f"{self.names[a]}-{self.names[b]}" for a, b in zip(self.i, self.j, strict=True)]
+
+
+def separation_series(run: RunData) -> SeparationSeries:
+    """The pairwise and follower-leader distances (m) of a run directory's series (true
+    positions q_i and q_g at the recorded samples), with the summary's rule for lost agents: an
+    agent with ``lost_at_s`` in its summary row stops counting after it."""
+    lost = np.array([_finite_or_none(run.agent_row(i).get("lost_at_s")) or np.inf
+                     for i in range(run.n)])  # fmt: skip
+    counted = run.t[:, None] <= lost[None, :] + 1e-9
+    q = run.vec["q"]
+    names = list(run.ids)
+    positions, alive = q, counted
+    if run.leader_aircraft:
+        names.append(metrics.leader_id(run.ids))
+        positions = np.concatenate([q, run.q_g[:, None, :]], axis=1)
+        alive = np.concatenate([counted, np.ones((len(run.t), 1), dtype=bool)], axis=1)
+    i, j = np.triu_indices(len(names), 1)
+    pairs = metrics.pair_distances(positions, i, j)
+    pairs = np.where(alive[:, i] & alive[:, j] & np.isfinite(pairs), pairs, np.nan)
+    lead = np.linalg.norm(q - run.q_g[:, None, :], axis=2)
+    lead = np.where(counted & np.isfinite(lead), lead, np.nan)
+    return SeparationSeries(names, i, j, pairs, lead)
+
+
+MAX_PAIRS_SHOWN = 10
+"""More pairs than this: every pair drawn thin and grey, the closest ones in colour."""
+
+
+def _log_if_wide(ax: Any, values: Array) -> None:
+    positive = values[np.isfinite(values) & (values > 0)]
+    if len(positive) and positive.max() > LOG_RANGE * positive.min():
+        ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(ticker.NullFormatter())
+    else:
+        ax.set_ylim(bottom=0.0)
+
+
+def _mark_min(
+    ax: Any, t: Array, x: Array, label: str | None, colour: str, marker: str = "*"
+) -> str:
+    """Mark the smallest finite value of ``x`` (K,) at its first time; its text ("0.94 m at
+    2.9 s", "" when there is none), in the legend after ``label`` unless that is None."""
+    if not np.isfinite(x).any():
+        return ""
+    k = int(np.nanargmin(x))
+    text = f"{x[k]:.2f} m at {t[k]:.1f} s"
+    ax.plot([t[k]], [x[k]], marker, color=colour, ms=12, mec="black", mew=0.8, zorder=6,
+            label=None if label is None else f"{label} {text}")  # fmt: skip
+    return text
+
+
+def _separation(run: RunData) -> Figure:
+    series = separation_series(run)
+    fig = Figure(figsize=(10.0, 8.0))
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    p = series.pairs.shape[1]
+    thr = run.separation_threshold_m
+    labels = series.labels
+    if p:
+        finite = np.where(np.isfinite(series.pairs), series.pairs, np.inf)
+        pair_min = finite.min(axis=0)  # (P,) each pair's minimum, inf when never counted
+        shown = p if p <= MAX_PAIRS_SHOWN else 5
+        coloured = {int(k): c for c, k in enumerate(np.argsort(pair_min, kind="stable")[:shown])}
+        for k in range(p):
+            if k in coloured:
+                top.plot(run.t, series.pairs[:, k], color=f"C{coloured[k] % 10}",
+                         label=labels[k])  # fmt: skip
+            else:
+                top.plot(run.t, series.pairs[:, k], color="grey", lw=0.5, alpha=0.5)
+        if np.isfinite(pair_min).any():
+            best = int(np.argmin(pair_min))
+            _mark_min(top, run.t, series.pairs[:, best], f"min ({labels[best]})", "gold")
+        if thr is not None:
+            top.axhline(thr, color="red", ls="--", lw=1.2, label=f"threshold {thr:g} m")
+        _log_if_wide(top, np.append(series.pairs.ravel(), thr or np.nan))
+        top.legend(loc="upper right", ncol=2, fontsize=8)
+    else:
+        top.text(0.5, 0.5, "fewer than two aircraft: no separation", ha="center", va="center",
+                 transform=top.transAxes)  # fmt: skip
+    top.set_ylabel("distance between aircraft (m)")
+    who = "the leader (aircraft)" if run.leader_aircraft else "the virtual leader"
+    for i, agent_id in enumerate(run.ids):
+        x = series.leader[:, i]
+        text = _mark_min(bottom, run.t, x, None, run.colours[i])
+        bottom.plot(run.t, x, color=run.colours[i],
+                    label=f"{agent_id}, min {text}" if text else agent_id)  # fmt: skip
+    if run.offsets is not None:  # after convergence the distance tends to ||d_i||
+        for i in range(run.n):
+            bottom.axhline(float(np.linalg.norm(run.offsets[i])), color=run.colours[i], ls=":",
+                           lw=1.0)  # fmt: skip
+    _log_if_wide(bottom, series.leader.ravel())
+    bottom.set_ylabel(f"distance to {who} (m)")
+    bottom.legend(loc="upper right", ncol=2, fontsize=8)
+    bottom.set_xlabel("time (s)")
+    bottom.set_xlim(run.t[0], run.t[-1])
+    for ax in (top, bottom):
+        _shade_faults(ax, run)
+    aircraft = "followers and leader" if run.leader_aircraft else "followers"
+    fig.suptitle(
+        _title(
+            run,
+            f"separation ({aircraft}; true positions at the recorded samples)"
+            "\n"
+            r"dotted: $\|d_i\|$, the distance to the leader the formation "
+            "tends to",
+        )
+    )
     fig.tight_layout()
     return fig
 

@@ -16,7 +16,7 @@ address) or goes away is only a window on the run: a warning, every file still w
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -138,9 +138,15 @@ class TelemetrySession:
         if self._warn is not None:
             self._warn(message)
 
-    def attach(self, sim: Simulation, recorder: Samples, run_name: str = "") -> None:
+    def attach(
+        self, sim: Simulation, recorder: Samples, run_name: str = "",
+        handles: Mapping[str, Any] | None = None,
+    ) -> None:  # fmt: skip
         """Append the telemetry blocks to ``sim`` (after every other block: they only read);
-        ``recorder`` is the run's recorder (:class:`testbed.recorder.Recorder`)."""
+        ``recorder`` is the run's recorder (:class:`testbed.recorder.Recorder`), ``handles``
+        the run's model handles (:class:`testbed.assembly.Assembly`; the tlogs read the GNSS
+        receivers and the FDMs' outputs through them, :func:`testbed.telemetry.tlog.
+        tlog_block`)."""
         info = self.info
         control = info.control_period_ticks
         opts = self.options
@@ -169,6 +175,11 @@ class TelemetrySession:
             chunk = round(opts.chunk_s * info.control_hz)
             self._rerun = RerunBlock(self._logger, recorder, control, chunk)
             sim.add(self._rerun)
+        if opts.mavlink_udp and not info.aircraft:
+            self._warning(
+                f"no live MAVLink (--mavlink-udp {opts.mavlink_udp}): only aircraft runs "
+                f"(plant: jsbsim) stream MAVLink, this is plant: {info.plant}"
+            )
         if info.aircraft and (opts.tlog or opts.mavlink_udp):
             from testbed.telemetry.tlog import UdpMavlinkOutput, tlog_block
 
@@ -177,7 +188,7 @@ class TelemetrySession:
                 host, port = parse_udp(opts.mavlink_udp)
                 udp = UdpMavlinkOutput(host, port)
             directory = self.tlog_dir if opts.tlog else None
-            self._tlog = tlog_block(info, directory, udp=udp)
+            self._tlog = tlog_block(info, directory, udp=udp, handles=handles)
             sim.add(self._tlog)
 
     def finish(self, summary: dict[str, Any] | None) -> None:

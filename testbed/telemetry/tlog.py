@@ -17,8 +17,10 @@ byte-identical files. (pymavlink reads the low 2 bits of a stamp as MAVProxy's l
 Identities: each aircraft logs as MAVLink system ``system_id`` (follower i -> i + 1, the
 target_system of its RC overrides; a flying leader, the last aircraft, -> n + 1), component 1
 (the autopilot), with its own sequence counter. The RC_CHANNELS_OVERRIDE frames are logged as
-sent by the middle loop (source system 255, the GCS id ArduPilot accepts overrides from,
-component 190), byte for byte, with the stamp of the firing that first saw them.
+sent by the middle loop (and a flying leader's guidance), byte for byte, with the stamp of the
+firing that first saw them: their source is the companion's identity, the scenario's
+``telemetry.mavlink`` (``companion_system_id`` 255, the GCS id ArduPilot accepts overrides from
+by default, ``companion_component_id`` 190), the ids ``testbed companion`` sends as too.
 
 Messages (frame E is NED about the scenario's geodetic :class:`Origin`, flat-earth map of
 ``Origin.to_geodetic``; quantisation as :mod:`testbed.environment.network.codec`):
@@ -37,7 +39,30 @@ VFR_HUD               airspeed (m/s), groundspeed (horizontal |v|, m/s), heading
                       throttle channel of its RC override frame), alt (m above sea level), climb
                       (-v_down, m/s)
 RC_CHANNELS_OVERRIDE  the frame as sent (PWM us on channels 1-3, 65535 = ignore on 4-8)
+GPS_RAW_INT           each GNSS fix of the aircraft's receiver (what the GNSS model measured,
+                      not the truth), logged at the first control step that has it (5 Hz by
+                      default: one per fix while the GNSS rate is at most the control rate):
+                      time_usec = the fix's epoch (us since the Unix epoch, as ArduPilot gives a
+                      GPS's own time), fix_type 3, lat, lon, alt (MSL), vel, cog, 10 satellites,
+                      HDOP 0.9, VDOP 1.4 (fixed), h_acc / v_acc / vel_acc the GNSS model's 1-sigma
+                      errors; none during a GNSS outage (no fix is made). Without a GNSS model
+                      the true state once per GNSS period (``rates_hz.gps``), accuracies 0
+SYS_STATUS            with each HEARTBEAT (1 Hz): sensors present/enabled/healthy as
+                      :func:`testbed.mavlink_messages.sensor_bits` (GPS unhealthy during an
+                      outage), battery 15.8 V (constant: the motor model's pack, no sag),
+                      current = throttle position x motor current of JSBSim's brushless motor
+                      (A, an ideal ESC), remaining -1 (no capacity model), load 0 (not modelled)
+SERVO_OUTPUT_RAW      each control step, port 0: servo1 elevon left, servo2 elevon right, servo3
+                      throttle (us), ArduPlane's elevon mixer of the FBWA's commands as the FDM
+                      last received them (:func:`testbed.mavlink_messages.elevon_servo_pwm`);
+                      servo4..16 0; time_usec = us since boot (uint32)
 ===================== ============================================================================
+
+Order within a firing: HEARTBEAT, SYS_STATUS, GPS_RAW_INT, GLOBAL_POSITION_INT, ATTITUDE,
+VFR_HUD, SERVO_OUTPUT_RAW, RC_CHANNELS_OVERRIDE. The messages that were logged before
+GPS_RAW_INT, SYS_STATUS and SERVO_OUTPUT_RAW were added are byte-identical frames but for their
+sequence numbers (and so CRCs), which count the new ones too. The encoders are
+:mod:`testbed.mavlink_messages`, shared with anything else that speaks ArduPlane-like MAVLink.
 
 Live output: :class:`UdpMavlinkOutput` sends, per aircraft and firing, one datagram holding the
 frames just logged (no timestamps) to a ground station (QGroundControl and MAVProxy listen on
@@ -47,14 +72,18 @@ and nothing it does raises into the loop.
 
 Use (the CLI wiring is the runner's; ``run_info``: :func:`testbed.assembly.telemetry.run_info`)::
 
-    sim, rec = make_simulation(built)
-    block = tlog_block(run_info(built), run_dir / "tlog")  # + udp=UdpMavlinkOutput() for a GCS
+    assembly = assemble(built)  # testbed.assembly: the loop and the model handles
+    block = tlog_block(run_info(built), run_dir / "tlog", handles=assembly.handles)
+    sim = assembly.simulation  # (+ udp=UdpMavlinkOutput() to tlog_block for a GCS)
     sim.add(block)  # after the middle loop: fires on control ticks and at the end
     with block:
         sim.run()
 
 Reading: ``mavlogdump.py uav1.tlog`` (``--types GLOBAL_POSITION_INT,VFR_HUD``,
-``--format csv``), ``mavflightmodes.py``, ``MAVExplorer.py uav1.tlog``, or in Python
+``--format csv``), ``mavflightmodes.py``, ``mavflighttime.py uav1.tlog`` (time in the air and
+the distance flown, from GPS_RAW_INT), ``mavtogpx.py --type GPS_RAW_INT -- uav1.tlog`` (a GPX
+track, one point per fix; without ``--type`` it adds every GLOBAL_POSITION_INT after the first
+fix), ``mavsummarize.py``, ``MAVExplorer.py uav1.tlog``, or in Python
 ``mavutil.mavlink_connection("uav1.tlog")`` then ``recv_match()`` (``msg._timestamp``: s since
 the Unix epoch). ``mavplayback.py uav1.tlog --out=127.0.0.1:14550`` streams a log to a ground
 station; QGroundControl also replays a .tlog itself (Application Settings > General > Fly View >
@@ -68,10 +97,10 @@ import math
 import os
 import socket
 import struct
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -80,7 +109,15 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink2
 
 from testbed import bus as keys
+from testbed import mavlink_messages as msgs
 from testbed.geodesy import GeodeticE7, Origin
+from testbed.mavlink_frames import MessageLayout
+from testbed.mavlink_messages import (  # noqa: F401 (re-exported: their home was here)
+    BASE_MODE_FBWA_ARMED,
+    COMPONENT_ID,
+    FBWA_CUSTOM_MODE,
+    MAX_TIME_S,
+)
 from testbed.sim import Bus
 from testbed.telemetry.info import RunInfo
 
@@ -89,18 +126,8 @@ Array = NDArray[np.float64]
 EPOCH_UNIX_S = 1_546_300_800  # 2019-01-01T00:00:00Z
 EPOCH_US = EPOCH_UNIX_S * 1_000_000
 """Microseconds since the Unix epoch of simulated time t = 0."""
-COMPONENT_ID = 1  # MAV_COMP_ID_AUTOPILOT1
-FBWA_CUSTOM_MODE = 5  # ArduPlane's FLY_BY_WIRE_A
-BASE_MODE_FBWA_ARMED = (
-    mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-    | mavlink2.MAV_MODE_FLAG_STABILIZE_ENABLED
-    | mavlink2.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-    | mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
-)
-MAX_TIME_S = (2**32 - 1) / 1000.0  # time_boot_ms is uint32 ms
-_INT16_MAX = 32767
-_FLOAT_LIMIT = 1e30  # float32 fields: anything beyond is not a state, it is a diverged run
 _STAMP = struct.Struct(">Q")
+_LAYOUTS: dict[int, MessageLayout] = {}  # message id -> its wire layout (testbed.mavlink_frames)
 _MSG_RC_OVERRIDE = mavlink2.MAVLINK_MSG_ID_RC_CHANNELS_OVERRIDE
 _IGNORE_PWM = 65535
 
@@ -108,21 +135,6 @@ _IGNORE_PWM = 65535
 def stamp_us(t: float, epoch_us: int = EPOCH_US) -> int:
     """The tlog timestamp (us since the Unix epoch) of simulated time t (s)."""
     return epoch_us + round(t * 1e6)
-
-
-def _finite(*values: float) -> None:
-    for v in values:
-        if not (math.isfinite(v) and abs(v) < _FLOAT_LIMIT):
-            raise ValueError(f"not a finite telemetry value: {values}")
-
-
-def _wrap_pi(angle: float) -> float:
-    """Angle (rad) wrapped to [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def _saturate16(x: float) -> int:
-    return max(-_INT16_MAX, min(_INT16_MAX, round(x)))
 
 
 def rc_throttle_pwm(frame: bytes) -> int | None:
@@ -216,52 +228,33 @@ class TlogWriter:
 
     def _emit(self, t: float, msg: Any) -> bytes:
         stamp = self._stamp(t)
-        frame = bytes(msg.pack(self._mav))
-        self._mav.seq = (self._mav.seq + 1) % 256  # pack() does not advance it; send() would
+        layout = _LAYOUTS.get(msg.id)
+        if layout is None:  # a message of its own class: pymavlink's layout, CRC and trim
+            layout = _LAYOUTS[msg.id] = MessageLayout(type(msg))
+        mav = self._mav  # the frame pymavlink's msg.pack(mav) gives, without its overhead
+        frame = layout.pack(mav.seq, mav.srcSystem, mav.srcComponent,
+                            [getattr(msg, name) for name in layout.names])  # fmt: skip
+        mav.seq = (mav.seq + 1) % 256  # pack() does not advance it; send() would
         self._write(stamp + frame)
         self.records += 1
         return frame
 
     def heartbeat(self, t: float) -> bytes:
         """HEARTBEAT: an armed ArduPilot fixed wing in FBWA (custom mode 5)."""
-        return self._emit(
-            t,
-            self._mav.heartbeat_encode(
-                mavlink2.MAV_TYPE_FIXED_WING,
-                mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                BASE_MODE_FBWA_ARMED,
-                FBWA_CUSTOM_MODE,
-                mavlink2.MAV_STATE_ACTIVE,
-            ),
-        )
+        return self._emit(t, msgs.heartbeat())
 
     def global_position_int(
         self, t: float, position_ned_m: Sequence[float], velocity_ned_mps: Sequence[float],
         yaw_rad: float,
     ) -> bytes:  # fmt: skip
         """GLOBAL_POSITION_INT of a position (m) and velocity (m/s) in E and yaw (rad)."""
-        north, east, down = (float(x) for x in position_ned_m)
-        vn, ve, vd = (float(x) for x in velocity_ned_mps)
-        yaw = float(yaw_rad)
-        _finite(north, east, down, vn, ve, vd, yaw)
-        lat_e7, lon_e7, alt_mm, rel_mm = self._geo.encode(north, east, down)
-        hdg = round(math.degrees(yaw) * 100.0) % 36000
         return self._emit(
-            t,
-            self._mav.global_position_int_encode(
-                round(t * 1000.0), lat_e7, lon_e7, alt_mm, rel_mm,
-                _saturate16(vn * 100.0), _saturate16(ve * 100.0), _saturate16(vd * 100.0), hdg,
-            ),
-        )  # fmt: skip
+            t, msgs.global_position_int(self._geo, t, position_ned_m, velocity_ned_mps, yaw_rad)
+        )
 
     def attitude(self, t: float, euler_rad: Sequence[float], rates_rps: Sequence[float]) -> bytes:
         """ATTITUDE: roll, pitch, yaw (rad, relative to E) and body rates p, q, r (rad/s)."""
-        roll, pitch, yaw = (float(x) for x in euler_rad)
-        p, q, r = (float(x) for x in rates_rps)
-        _finite(roll, pitch, yaw, p, q, r)
-        return self._emit(
-            t, self._mav.attitude_encode(round(t * 1000.0), roll, pitch, _wrap_pi(yaw), p, q, r)
-        )
+        return self._emit(t, msgs.attitude(t, euler_rad, rates_rps))
 
     def vfr_hud(
         self, t: float, airspeed_mps: float, velocity_ned_mps: Sequence[float], yaw_rad: float,
@@ -269,16 +262,37 @@ class TlogWriter:
     ) -> bytes:  # fmt: skip
         """VFR_HUD from the airspeed (m/s), velocity in E (m/s), yaw (rad), throttle fraction
         (0..1, clipped) and the down position in E (m; alt is reported above sea level)."""
-        vn, ve, vd = (float(x) for x in velocity_ned_mps)
-        air, yaw, thr, down = float(airspeed_mps), float(yaw_rad), float(throttle), float(down_m)
-        _finite(vn, ve, vd, air, yaw, thr, down)
         return self._emit(
             t,
-            self._mav.vfr_hud_encode(
-                air, math.hypot(vn, ve), round(math.degrees(yaw)) % 360,
-                round(100.0 * min(1.0, max(0.0, thr))), self.origin.alt_m - down, -vd,
-            ),
+            msgs.vfr_hud(self.origin.alt_m, airspeed_mps, velocity_ned_mps, yaw_rad, throttle,
+                         down_m),
         )  # fmt: skip
+
+    def gps_raw_int(
+        self, t: float, t_fix: float, position_ned_m: Sequence[float],
+        velocity_ned_mps: Sequence[float], accuracy: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    ) -> bytes:  # fmt: skip
+        """GPS_RAW_INT, logged at time t (s), of the fix measured at ``t_fix`` (s; its
+        time_usec is that epoch in us since the Unix epoch, on the log's clock): measured
+        position (m) and velocity (m/s) in E and the claimed 1-sigma accuracy (horizontal,
+        vertical position in m, horizontal velocity in m/s; 0 = not given)."""
+        self._stamp(t_fix)  # the same range check for the fix's epoch
+        time_usec = self.epoch_us + round(t_fix * 1e6)
+        return self._emit(
+            t, msgs.gps_raw_int(self._geo, time_usec, position_ned_m, velocity_ned_mps, *accuracy)
+        )
+
+    def sys_status(
+        self, t: float, gps_healthy: bool = True, current_a: float | None = None,
+        voltage_v: float | None = msgs.BATTERY_VOLTAGE_V,
+    ) -> bytes:  # fmt: skip
+        """SYS_STATUS (:func:`testbed.mavlink_messages.sys_status`): the sensors, GPS health,
+        battery voltage (V) and current (A; None: unknown)."""
+        return self._emit(t, msgs.sys_status(gps_healthy, voltage_v, current_a))
+
+    def servo_output_raw(self, t: float, pwm_us: Sequence[int]) -> bytes:
+        """SERVO_OUTPUT_RAW (port 0) of the servo PWMs (us) at time t (s)."""
+        return self._emit(t, msgs.servo_output_raw(t, pwm_us))
 
     # --- file ------------------------------------------------------------------------------
 
@@ -373,11 +387,75 @@ class UdpMavlinkOutput:
             pass
 
 
+class GpsFixes(Protocol):
+    """The newest fix of every receiver node (:class:`testbed.environment.sensors.gps.GpsFix`):
+    (nodes,) epochs ``t_fix_s`` (s), (nodes, 3) ``position`` (m) and ``velocity`` (m/s) in E,
+    (nodes,) ``valid``."""
+
+    t_fix_s: NDArray[np.float64]
+    position: NDArray[np.float64]
+    velocity: NDArray[np.float64]
+    valid: NDArray[np.bool_]
+
+
+class GpsSource(Protocol):
+    """What the tlog reads of the run's GNSS receivers
+    (:class:`testbed.environment.sensors.gps.GpsReceiver`, the handle ``gps.receiver``): node k
+    is aircraft k. ``latest(tick)`` is called once per firing, after every other block of the
+    tick (ticks never decrease), so it hands out the fixes the controllers already had."""
+
+    def latest(self, tick: int) -> GpsFixes: ...
+
+    @property
+    def outage(self) -> NDArray[np.bool_]: ...
+
+
+FDM_OUTPUT_PROPERTIES = (
+    "fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/throttle-cmd-norm",
+    "fcs/throttle-pos-norm", "propulsion/engine/current-amperes",
+)  # fmt: skip
+"""What :class:`FdmOutputs` reads of each FDM: the FBWA's commands (the aircraft interface of
+aircraft/README.md, written by either FBWA), the throttle actuator's output (the fraction of the
+battery voltage across the motor) and the motor current (A) of JSBSim's brushless motor."""
+
+
+class FdmOutputs:
+    """The FBWA's surface and throttle commands and the battery current of each aircraft, read
+    from its JSBSim FDM (``aircraft``: objects with an ``fdm``, the handle ``fleet.properties``).
+    Read-only: it reads properties the FDM already computed.
+
+    :meth:`read` -> per aircraft (aileron, elevator, throttle command, throttle position, motor
+    current A); the battery current of an ideal ESC is throttle position x motor current (the
+    X8 facts' cruise point: 22.5 A at 8.64 V of 15.8 V is 12.3 A from the battery)."""
+
+    def __init__(self, aircraft: Sequence[Any]) -> None:
+        self._getters = [
+            [a.fdm.get_property_manager().get_node(name, False).get_double_value
+             for name in FDM_OUTPUT_PROPERTIES]
+            for a in aircraft
+        ]  # fmt: skip
+
+    def read(self) -> list[list[float]]:
+        """(aileron, elevator, throttle, throttle position, motor current A) per aircraft."""
+        return [[get() for get in row] for row in self._getters]
+
+
 class TlogBlock:
     """Loop block: per aircraft, GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD and its newest
     RC_CHANNELS_OVERRIDE frame to its :class:`TlogWriter`, HEARTBEAT every
     ``heartbeat_period_ticks`` (and at the first firing); optionally the same frames live over
-    ``udp``.
+    ``udp``. With the sources of a run (:func:`tlog_block` gives them all) also:
+
+    - GPS_RAW_INT of every new fix of ``gps`` (a :class:`GpsSource`: receiver node k is
+      aircraft k) the first time a firing sees it, stamped with that firing and time_usec =
+      the fix's epoch; during a GNSS outage no fix is new, so none is logged. Without ``gps``
+      but with ``gps_period_ticks``, the true state at the first firing of each GPS period (a
+      perfect receiver, accuracy 0 = not given).
+    - SYS_STATUS with each HEARTBEAT (``sys_status``): GPS unhealthy while the receiver is in an
+      outage; battery current from ``fdm_outputs`` when given.
+    - SERVO_OUTPUT_RAW with each new fleet state, from ``fdm_outputs`` (:class:`FdmOutputs`):
+      the FBWA's commands through ArduPlane's elevon mixer
+      (:func:`testbed.mavlink_messages.elevon_servo_pwm`).
 
     ``writers[k]`` is aircraft k of ``bus["aircraft"]`` (followers 0..n-1, then a flying leader).
     Follower k's frame is ``bus["rc.frames"][k]``, the leader's ``bus["rc.frames.leader"][0]``;
@@ -406,11 +484,28 @@ class TlogBlock:
         heartbeat_period_ticks: int,
         udp: UdpMavlinkOutput | None = None,
         throttle_pwm_range_us: tuple[float, float] = (1000.0, 2000.0),
+        *,
+        gps: GpsSource | None = None,
+        gps_period_ticks: int | None = None,
+        gps_accuracy: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        sys_status: bool = False,
+        fdm_outputs: FdmOutputs | None = None,
     ) -> None:
         """``throttle_pwm_range_us``: RC_MIN/RC_MAX (us) that map a frame's throttle PWM to
-        0..1 for aircraft without a middle-loop throttle (the leader)."""
+        0..1 for aircraft without a middle-loop throttle (the leader). ``gps_accuracy``: the
+        1-sigma accuracy GPS_RAW_INT claims (horizontal, vertical position in m, horizontal
+        velocity in m/s)."""
         if period_ticks < 1 or heartbeat_period_ticks < 1:
             raise ValueError("period_ticks and heartbeat_period_ticks must be >= 1")
+        if gps_period_ticks is not None and gps_period_ticks < 1:
+            raise ValueError("gps_period_ticks must be >= 1")
+        self.gps = gps
+        self.gps_period_ticks = gps_period_ticks
+        self.gps_accuracy = tuple(float(x) for x in gps_accuracy)
+        self.sys_status = bool(sys_status)
+        self.fdm_outputs = fdm_outputs
+        self._last_fix = [math.nan] * len(writers)  # per aircraft: the epoch of its last fix
+        self._last_gps_epoch = -1  # without a receiver: the last GPS period logged
         self.writers = list(writers)
         self.period_ticks = int(period_ticks)
         self.heartbeat_period_ticks = int(heartbeat_period_ticks)
@@ -450,18 +545,35 @@ class TlogBlock:
             (a.tolist() if fresh else [])
             for a in (st.position_m, st.velocity_mps, st.euler_rad, st.rates_rps, st.airspeed_mps)
         )
+        fixes = self._new_fixes(tick, t, fresh, positions, velocities)
+        outage = None
+        if self.gps is not None and heartbeat and self.sys_status:
+            outage = self.gps.outage.tolist()
+        fdm = None
+        if self.fdm_outputs is not None and (fresh or heartbeat):
+            fdm = self.fdm_outputs.read()
         for k, w in enumerate(self.writers):
             out: list[bytes] = []
             frame = frames[k] if k < len(frames) else None
             try:
                 if heartbeat:
                     out.append(w.heartbeat(t))
+                    if self.sys_status:
+                        current = None if fdm is None else fdm[k][3] * fdm[k][4]
+                        healthy = outage is None or k >= len(outage) or not outage[k]
+                        out.append(w.sys_status(t, healthy, current))
+                fix = fixes.get(k)
+                if fix is not None:
+                    out.append(w.gps_raw_int(t, fix[0], fix[1], fix[2], self.gps_accuracy))
                 if fresh and k < n_aircraft:
                     pos, vel, euler = positions[k], velocities[k], eulers[k]
                     out.append(w.global_position_int(t, pos, vel, euler[2]))
                     out.append(w.attitude(t, euler, rates[k]))
                     thr = self._throttle(k, middle, frame)
                     out.append(w.vfr_hud(t, airspeeds[k], vel, euler[2], thr, pos[2]))
+                    if fdm is not None:
+                        ail, elev, thr_cmd = fdm[k][:3]
+                        out.append(w.servo_output_raw(t, msgs.elevon_servo_pwm(ail, elev, thr_cmd)))
             except ValueError:
                 self.skipped += 1
             if frame is not None and frame is not self._last_frames[k]:
@@ -470,6 +582,27 @@ class TlogBlock:
             if self.udp is not None and out:
                 self.udp.send(w.system_id, t, b"".join(out), force=heartbeat)
         return None
+
+    def _new_fixes(
+        self, tick: int, t: float, fresh: bool, positions: list, velocities: list
+    ) -> dict[int, tuple[float, list[float], list[float]]]:
+        """Aircraft k -> (epoch s, position, velocity) of a GNSS fix not logged yet."""
+        out: dict[int, tuple[float, list[float], list[float]]] = {}
+        if self.gps is not None:
+            fix = self.gps.latest(tick)
+            t_fix, valid = fix.t_fix_s.tolist(), fix.valid.tolist()
+            pos, vel = fix.position.tolist(), fix.velocity.tolist()
+            for k in range(min(len(self.writers), len(valid))):
+                if valid[k] and t_fix[k] != self._last_fix[k]:
+                    self._last_fix[k] = t_fix[k]
+                    out[k] = (t_fix[k], pos[k], vel[k])
+        elif self.gps_period_ticks is not None and fresh:
+            epoch = tick // self.gps_period_ticks
+            if epoch != self._last_gps_epoch:
+                self._last_gps_epoch = epoch
+                for k in range(min(len(self.writers), len(positions))):
+                    out[k] = (t, positions[k], velocities[k])
+        return out
 
     def flush(self) -> None:
         """Flush every writer."""
@@ -517,16 +650,24 @@ def tlog_block(
     info: RunInfo,
     directory: str | os.PathLike[str] | None,
     udp: UdpMavlinkOutput | None = None,
+    handles: Mapping[str, Any] | None = None,
 ) -> TlogBlock:
     """A :class:`TlogBlock` for every aircraft of a run with aircraft (``info.aircraft``: a
     ``plant: jsbsim`` scenario), writing ``<directory>/<name>.tlog`` (:func:`tlog_names`;
-    ``directory=None``: live output only) at the control rate with a 1 Hz heartbeat; aircraft k
-    is system k + 1, positions about ``info.origin``. Add it to the simulation
-    (:meth:`testbed.sim.Simulation.add`) before running, and close it after."""
+    ``directory=None``: live output only) at the control rate with a 1 Hz heartbeat and
+    SYS_STATUS; aircraft k is system k + 1, positions about ``info.origin``. ``handles``: the
+    run's model handles (:class:`testbed.assembly.Assembly`): GPS_RAW_INT from its
+    ``gps.receiver`` (else from the true state at ``info.gps_period_ticks``), SERVO_OUTPUT_RAW
+    and the battery current from its ``fleet.properties`` (else none, and the current unknown).
+    Add it to the simulation (:meth:`testbed.sim.Simulation.add`) before running, and close it
+    after."""
     if not info.aircraft:
         raise ValueError(f"telemetry logs need plant: jsbsim, not {info.plant!r}")
+    handles = handles or {}
     origin = info.origin
     folder = None if directory is None else Path(directory)
+    fleet = handles.get("fleet.properties")
+    fdm = None if fleet is None else FdmOutputs(fleet)
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
     writers: list[TlogWriter] = []
@@ -538,12 +679,18 @@ def tlog_block(
         for w in writers:
             w.close()
         raise
+    gps = handles.get("gps.receiver")
     return TlogBlock(
         writers,
         info.control_period_ticks,
         max(1, round(info.physics_hz)),
         udp=udp,
         throttle_pwm_range_us=(info.rc_min_us, info.rc_max_us),
+        gps=gps,
+        gps_period_ticks=info.gps_period_ticks or None,
+        gps_accuracy=info.gps_accuracy if gps is not None else (0.0, 0.0, 0.0),
+        sys_status=True,
+        fdm_outputs=fdm,
     )
 
 
