@@ -79,7 +79,7 @@ def assemble(built: Any, keep_series: bool = True) -> Parts:
         *([wind] if wind is not None else []),
         *sensing,
         FormationControlBlock(built.law(), control),
-        _middle_loop(sc, n, fbwa, control),
+        middle_loop_block(sc, n, fbwa, control),
         *leader_blocks[1:],
     ]
     recorder = Recorder(built.d, control, sc.n_ticks // control + 1, sc.rates_hz.physics,
@@ -100,7 +100,7 @@ def assemble(built: Any, keep_series: bool = True) -> Parts:
     return Parts(sc.rates_hz.physics, sc.n_ticks, plant, blocks, recorder, handles)
 
 
-def _middle_loop(sc: Any, n: int, fbwa: Any, control: int) -> Any:
+def middle_loop_block(sc: Any, n: int, fbwa: Any, control: int) -> Any:
     """The ``middle_loop`` block of scenario ``sc``: the Sec. VI loop (``paper``) or the TECS
     loop (``tecs``, with ``tecs`` parameters), at the control rate."""
     dt = 1.0 / sc.rates_hz.control

@@ -17,7 +17,7 @@ The blocks are the lockstep run's own classes, built with the scenario's paramet
    as the lockstep run's INS estimate is the newest fix carried to now).
 2. :class:`~testbed.formation.block.FormationControlBlock` (``control``): the law (6)-(14).
 3. The scenario's middle loop (``middle_loop: paper`` or ``tecs``), built by
-   :func:`testbed.assembly.aircraft._middle_loop` as in the lockstep run; its attitude and
+   :func:`testbed.assembly.aircraft.middle_loop_block` as in the lockstep run; its attitude and
    airspeed inputs come from ATTITUDE and VFR_HUD through a
    :class:`~testbed.plants.aircraft_fleet.FleetState`.
 
@@ -98,7 +98,7 @@ class ControllerStack:
     """Sensing, law and middle loop for every follower of a built scenario (module doc)."""
 
     def __init__(self, built: Any) -> None:
-        from testbed.assembly.aircraft import _middle_loop
+        from testbed.assembly.aircraft import middle_loop_block
         from testbed.assembly.params import fbwa_params
         from testbed.assembly.params import origin as origin_of
         from testbed.scenario import AircraftLeaderSpec
@@ -148,7 +148,7 @@ class ControllerStack:
             ),
         )
         self.control = FormationControlBlock(built.law(), self.control_ticks)
-        self.middle_loop = _middle_loop(sc, n, self.fbwa, self.control_ticks)
+        self.middle_loop = middle_loop_block(sc, n, self.fbwa, self.control_ticks)
         self.blocks = (self.sensing, self.control, self.middle_loop)
         self.bus: dict[str, Any] = {}
         self.stale_edge_steps = 0  # (step, edge) pairs whose neighbour data was too old
