@@ -25,7 +25,9 @@ ORIGIN = Origin(38.05, -84.60, 300.0)
 
 @pytest.fixture()
 def empty_cache(monkeypatch: pytest.MonkeyPatch) -> None:
+    """No trim remembered and no shipped table: every trim is searched."""
     monkeypatch.setattr(ja, "_TRIMS", {})
+    monkeypatch.setattr(ja, "_TABLE", {})
 
 
 def test_cached_trim_is_a_fresh_trim_and_leaves_the_aircraft_unstepped(empty_cache) -> None:

@@ -325,15 +325,14 @@ _MODEL_COPIES: dict[str, Path] = {}  # digest of (name, systems, files) -> aircr
 _COPIES_PID = os.getpid()  # the process whose copies these are (a forked child removes none)
 
 
-def _model_copy(
-    root: Path, name: str, systems: tuple[str, ...], entries: list[tuple[Path, bool]]
-) -> Path:
+def _model_copy(root: Path, name: str, systems: tuple[str, ...], files: Files) -> Path:
     """The aircraft root to load ``name`` with ``systems`` from: a private temporary copy of
     ``root/name`` with the systems added (:func:`_with_systems`), made once per content and
     shared by every aircraft loaded from it, so a fleet of n aircraft writes one copy, not n.
 
-    The folder is read every time (as :func:`check_aircraft_folder` listed it) and the copy is
-    keyed by the sha256 of what was read and of the systems, so an edited model or other
+    ``files`` is the folder as the aircraft's constructor read it (:func:`_read_folder`, every
+    time, as :func:`check_aircraft_folder` listed it) and the copy is keyed by the sha256 of
+    what was read and of the systems, so an edited model or other
     systems get a copy of their own: an aircraft loads exactly the bytes it would from a fresh
     copy (JSBSim reads every file of a model at load time). The copies live in a folder made by
     :func:`tempfile.mkdtemp` (readable by this user only), at most :data:`MAX_MODEL_COPIES` of
@@ -342,7 +341,6 @@ def _model_copy(
     if _COPIES_PID != os.getpid():  # a forked child: its parent's copies are not its own
         _MODEL_COPIES.clear()
         _COPIES_PID = os.getpid()
-    files = _read_folder(root / name, entries)
     key = _digest(name, systems, files=files)
     where = _MODEL_COPIES.get(key)
     if where is not None and (where / name / f"{name}.xml").is_file():
@@ -541,7 +539,9 @@ class JSBSimAircraft:
         fdm.set_engine_path(str(aircraft_root() / "Engines"))
         fdm.set_systems_path(str(root / name))
         fdm.set_dt(dt)  # before loading: the models size their servo delay lines from dt
-        where = root if not systems else _model_copy(root, name, tuple(systems), entries)
+        files = _read_folder(root / name, entries)  # read once: the copy and the trim key
+        self._files_digest = _digest(files=files)
+        where = root if not systems else _model_copy(root, name, tuple(systems), files)
         with native_output() as chatter:
             fdm.set_aircraft_path(str(where))
             try:
@@ -767,15 +767,57 @@ _TRIMS: dict[tuple, Trim] = {}
 MAX_TRIMS = 256
 
 
+TRIM_TABLE_FILE = "trims.json"
+"""In the shipped ``aircraft/`` folder: the trims the shipped scenarios ask for, each under its
+:func:`cached_trim` key, as :meth:`JSBSimAircraft.trim` computed them under the JSBSim version the
+file names; written by ``python scripts/make_trim_table.py``, checked by tests/test_trim_table.py.
+A trim search is about 0.8 s (some 26 000 JSBSim steps), three of them in every paper run."""
+
+_TABLE: dict[tuple, Trim] | None = None  # TRIM_TABLE_FILE as read by this process
+
+
+TRIM_KEY_FIELDS = (
+    "model_digest", "lat_deg", "lon_deg", "origin_alt_m", "airspeed_mps", "altitude_m",
+    "settle_s",
+)  # fmt: skip
+"""The fields of a :func:`cached_trim` key, in order (a :data:`TRIM_TABLE_FILE` entry's
+``key``): the model digest, then floats (deg, deg, m, m/s, m above sea level, s)."""
+
+
+def read_trim_table(path: Path) -> dict[tuple, Trim]:
+    """The entries of a :data:`TRIM_TABLE_FILE` at ``path``, keyed as :func:`cached_trim` keys
+    them; empty when the file is missing, unreadable, malformed or written under another JSBSim
+    than the one installed (its trims would then not be what a search here returns)."""
+    try:
+        data = json.loads(path.read_text())
+        if data["jsbsim"] != _jsbsim_version():
+            return {}
+        table = {}
+        for entry in data["trims"]:
+            k = entry["key"]
+            key = (str(k[TRIM_KEY_FIELDS[0]]), *(float(k[f]) for f in TRIM_KEY_FIELDS[1:]))
+            table[key] = Trim(**{f: float(entry["trim"][f]) for f in Trim.__dataclass_fields__})
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+    return table
+
+
+def trim_table() -> dict[tuple, Trim]:
+    """The shipped :data:`TRIM_TABLE_FILE`, read once per process."""
+    global _TABLE
+    if _TABLE is None:
+        _TABLE = read_trim_table(aircraft_root() / TRIM_TABLE_FILE)
+    return _TABLE
+
+
 def model_digest(aircraft: JSBSimAircraft) -> str:
-    """sha256 of what ``aircraft`` was loaded from: its model folder's files as read now, the
-    shared ``Engines/`` files, its systems and its step ``dt``: two aircraft with equal digests
-    load the same bytes, so a trim of one is the trim of the other."""
+    """sha256 of what ``aircraft`` was loaded from: its model folder's files as its constructor
+    read them, the shared ``Engines/`` files, its systems and its step ``dt``: two aircraft with
+    equal digests load the same bytes, so a trim of one is the trim of the other."""
     name, dt, _, _, systems = aircraft._source
-    files = _read_folder(aircraft._root / name, aircraft._entries)
     engines = aircraft_root() / "Engines"
     shared = _read_folder(engines, check_aircraft_folder(engines)) if engines.is_dir() else []
-    return _digest("trim", name, dt, systems, _digest(files=files), files=shared)
+    return _digest("trim", name, dt, systems, aircraft._files_digest, files=shared)
 
 
 def cached_trim(
@@ -787,7 +829,9 @@ def cached_trim(
     never depends on which aircraft or run computed the trim: ``aircraft`` itself is not
     stepped (start it with :func:`start_trimmed`). Keyed by :func:`model_digest`, the origin
     (gravity depends on latitude), the speed, the altitude and ``settle_s``; a batch worker
-    trims each (model, speed, altitude) once, not once per run and aircraft."""
+    trims each (model, speed, altitude) once, not once per run and aircraft. A key the shipped
+    :data:`TRIM_TABLE_FILE` holds (:func:`trim_table`) is not searched at all: the table holds
+    what this search returned for it, bit for bit, so a run starts the same either way."""
     name, dt, origin, search_dirs, systems = aircraft._source
     key = (
         model_digest(aircraft), origin.lat_deg, origin.lon_deg, origin.alt_m,
@@ -795,8 +839,11 @@ def cached_trim(
     )  # fmt: skip
     trim = _TRIMS.get(key)
     if trim is None:
+        trim = trim_table().get(key)
+    if trim is None:
         scratch = JSBSimAircraft(name, dt, 0, origin, search_dirs, systems)
         trim = scratch.trim(airspeed_mps, altitude_m, settle_s)
+    if key not in _TRIMS:
         while len(_TRIMS) >= MAX_TRIMS:
             _TRIMS.pop(next(iter(_TRIMS)))
         _TRIMS[key] = trim
