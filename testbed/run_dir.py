@@ -26,6 +26,7 @@ Readers (``testbed plot``, ``testbed regress``) take what the run recorded throu
 from __future__ import annotations
 
 import fcntl
+import functools
 import json
 import os
 import platform
@@ -117,7 +118,14 @@ def scenario_yaml(scenario: Scenario, source: str) -> str:
 
 def versions() -> dict[str, str | None]:
     """``versions.json``: the testbed's version, Python's, and each of :data:`VERSIONED` (None
-    when a distribution is not installed)."""
+    when a distribution is not installed). Looked up once per process (the installed
+    distributions' metadata, about 30 ms, is read for the first run only: a batch worker's
+    later runs reuse it; the modules a process imported do not change under it)."""
+    return dict(_versions())
+
+
+@functools.cache
+def _versions() -> dict[str, str | None]:
     out: dict[str, str | None] = {"schema": VERSIONS_SCHEMA, "testbed": __version__,
                                   "python": platform.python_version()}  # fmt: skip
     for name in VERSIONED:
