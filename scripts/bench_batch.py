@@ -330,7 +330,7 @@ def main() -> None:
         for label, secs in batch["workers_time_s"].items():
             print(f"  {label:<50} {secs:8.2f} s {secs / total:7.1%}")
     else:
-        from testbed.batch.runner import Job, _row, _wall, run_job
+        from testbed.batch.runner import Job, result_row, run_job
         from testbed.batch.sweep import expand
 
         per_run = args.per_run_s
@@ -338,7 +338,7 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             job = Job(spec, str(Path(tmp) / spec.run_id), "none")
             summary = run_job(job)
-        templates = [_row(job, summary, None, _wall(summary))]
+        templates = [result_row(job, summary, None)]
 
     print(f"\ntable bookkeeping, {len(templates[0])} columns, {per_run:.2f} s of batch wall "
           "time per run:")  # fmt: skip

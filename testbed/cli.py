@@ -555,6 +555,8 @@ def _stop_on_terminate() -> Iterator[None]:
     (signals cannot be caught there) nothing changes."""
     import signal
 
+    from testbed.signals import handling
+
     names = (signal.SIGTERM, signal.SIGHUP)
 
     def stop(signum: int, _frame: object) -> None:
@@ -562,17 +564,8 @@ def _stop_on_terminate() -> Iterator[None]:
             signal.signal(name, signal.SIG_IGN)
         raise _Stopped(signum)
 
-    previous: dict[int, object] = {}
-    try:
-        for name in names:
-            previous[name] = signal.signal(name, stop)
-    except ValueError:
-        pass
-    try:
+    with handling(names, stop):
         yield
-    finally:
-        for name, handler in previous.items():
-            signal.signal(name, handler)
 
 
 def _rrd_problem(rrd: Path, out_dir: Path) -> str | None:

@@ -1058,7 +1058,7 @@ def blame_overrides(exc: ScenarioError, overrides: list[str], data: Any) -> Scen
     def blame(err: ScenarioError) -> ScenarioError:
         field = err.field or ""
         for item in reversed(overrides):  # the last override of a path is the one that counts
-            loc = _override_loc(item.split("=", 1)[0].strip(), data)
+            loc = override_loc(item.split("=", 1)[0].strip(), data)
             if field == loc or field.startswith((f"{loc}.", f"{loc}[")):
                 return ScenarioError(err.source, err.field, f"{err.message} (from --set {item})")
         return err
@@ -1071,7 +1071,7 @@ def blame_overrides(exc: ScenarioError, overrides: list[str], data: Any) -> Scen
     return out
 
 
-def _override_loc(path: str, data: Any) -> str:
+def override_loc(path: str, data: Any) -> str:
     """A ``--set`` path as error locations name it: ``agents.uav1.alpha`` -> ``agents[0].alpha``."""
     here: Any = data
     loc: list[Any] = []

@@ -31,10 +31,9 @@ from testbed.batch.runner import (
     RESULTS_CSV,
     BatchError,
     Job,
-    _row,
-    _wall,
     manifest_of,
     read_results,
+    result_row,
     run_batch,
 )
 from testbed.batch.sweep import expand
@@ -69,7 +68,7 @@ def _reference(specs, out: str, raising: frozenset[str] = frozenset()) -> Path:
         else:
             summary = json.loads((Path(job.run_dir) / "summary.json").read_text())
             error = None
-        rows[spec.run_id] = _row(job, summary, error, _wall(summary))
+        rows[spec.run_id] = result_row(job, summary, error)
     ref = Path("ref")
     ref.mkdir(exist_ok=True)
     old_write_results(ref, list(rows.values()))
@@ -290,7 +289,7 @@ def test_a_batch_killed_at_random_instants_resumes_with_every_run_once(tmp_path)
     for spec in specs:
         job = Job(spec, str(out / "runs" / spec.run_id), "none")
         summary = json.loads((Path(job.run_dir) / "summary.json").read_text())
-        rows.append(_row(job, summary, None, _wall(summary)))
+        rows.append(result_row(job, summary, None))
     ref = tmp_path / "ref"
     ref.mkdir()
     old_write_results(ref, rows)

@@ -7,7 +7,7 @@ import copy
 
 import pytest
 
-from testbed.batch.sweep import _Base, expand, load_sweep
+from testbed.batch.sweep import BaseScenario, expand, load_sweep
 from testbed.errors import ScenarioError
 from testbed.scenario import apply_override, list_index, read_scenario, shipped_scenarios
 
@@ -37,7 +37,7 @@ def test_negative_index_in_set_addresses_the_last_agent():
 
 
 def test_sweep_paths_read_negative_indices_alike(tmp_path):
-    base = _Base.read("unicycle_m3", [])
+    base = BaseScenario.read("unicycle_m3", [])
     assert base.loc_of("agents.-1.alpha") == "agents[1].alpha"  # the form errors use
     sweep = tmp_path / "neg.yaml"
     sweep.write_text("grid:\n  agents.-1.alpha: [-5]\n")

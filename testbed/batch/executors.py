@@ -46,6 +46,8 @@ from collections.abc import Callable, Iterator, Sequence
 from multiprocessing.connection import Connection, wait
 from typing import Any, Protocol
 
+from testbed.signals import handling
+
 OnDone = Callable[[Any, Any, str | None], None]
 NextJob = Callable[[], Any]
 """Called when a worker is free: the job to run there, or None when there is none to hand out
@@ -98,17 +100,8 @@ class Stop:
 def stop_on_signals(stop: Stop) -> Iterator[Stop]:
     """While inside, SIGINT and SIGTERM set ``stop`` instead of raising or killing the process;
     the previous handlers are restored on exit. Main thread only (elsewhere: does nothing)."""
-    if threading.current_thread() is not threading.main_thread():
+    with handling((signal.SIGINT, signal.SIGTERM), lambda num, _frame: stop.request(num)):
         yield stop
-        return
-    previous = {}
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        previous[signum] = signal.signal(signum, lambda num, _frame: stop.request(num))
-    try:
-        yield stop
-    finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
 
 
 class Executor(Protocol):

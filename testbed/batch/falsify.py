@@ -77,7 +77,7 @@ from testbed.batch.runner import (
 )
 from testbed.batch.space import Space, check_space, load_space, point_spec, read_base
 from testbed.batch.stream import stream
-from testbed.batch.table import TABLE_FILES, BatchError, ResultsTable, _one_line
+from testbed.batch.table import TABLE_FILES, BatchError, ResultsTable, short_line
 from testbed.errors import ScenarioError
 from testbed.specs import Spec, SpecResult, check_cli_specs, evaluate, parse_specs, worst_margin
 
@@ -129,7 +129,7 @@ class Search:
 @dataclass
 class Prepared:
     """A search checked against its scenario, nothing written: the space, the scenario read
-    once (:class:`testbed.batch.sweep._Base`), every run's overrides (``--set``, then
+    once (:class:`testbed.batch.sweep.BaseScenario`), every run's overrides (``--set``, then
     ``--duration``), the specs the runs are judged by (the scenario's own ``specs:`` first,
     then ``--spec``) and the manifest."""
 
@@ -209,7 +209,7 @@ def judge(targets: Sequence[Spec], summary: dict[str, Any] | None, error: str | 
     """The verdict of one run (its summary, or the error of a run that raised)."""
     if summary is None:
         why = f"the run raised: {error}" if error else "the run has no summary"
-        return Verdict(-math.inf, True, PENALTY, _one_line(why))
+        return Verdict(-math.inf, True, PENALTY, short_line(why))
     results = tuple(evaluate(targets, summary))
     margin = worst_margin(results)
     status = summary.get("status")
@@ -499,7 +499,7 @@ class _Session:
                 self.skips += 1
                 continue
             self.skips = 0
-            attrs = self.study._storage.get_trial_system_attrs(trial._trial_id)
+            attrs = _system_attrs(self.study, trial)
             rec = {"eval": k, "run_id": spec.run_id, "params": params,
                    "values": spec.swept, "system_attrs": _jsonable(attrs)}  # fmt: skip
             self.ledger.append(rec)
@@ -593,6 +593,14 @@ class _Session:
         return Outcome(rows, self.ran, self.search.budget, interrupted, self.exhausted, left)
 
 
+def _system_attrs(study: Any, trial: Any) -> dict[str, Any]:
+    """The system attributes the sampler gave the trial just asked (``optuna.Trial`` has no
+    public accessor for them; its frozen copy among the study's trials has: the newest, so the
+    search from the end costs O(1) past the list's shallow copy). Not to be mutated."""
+    frozen = study.get_trials(deepcopy=False)
+    return next(t for t in reversed(frozen) if t.number == trial.number).system_attrs
+
+
 def _jsonable(attrs: dict[str, Any]) -> dict[str, Any]:
     """The trial's system attributes that JSON keeps exactly (the rest are dropped)."""
     out = {}
@@ -619,7 +627,7 @@ def _check_manifest(out_dir: Path, manifest: dict[str, Any]) -> None:
             if not isinstance(then, dict) or then.get("schema") != manifest["schema"]:
                 raise ValueError(f"not a {manifest['schema']} manifest")
         except (OSError, UnicodeDecodeError, ValueError) as exc:
-            raise BatchError(f"{path}: cannot tell what --out holds ({_one_line(exc)})"
+            raise BatchError(f"{path}: cannot tell what --out holds ({short_line(exc)})"
                              ) from None  # fmt: skip
         if not isinstance(then.get("search"), dict):
             raise BatchError(f"--out {out_dir}: holds a testbed batch ({MANIFEST}), not a "
@@ -900,7 +908,7 @@ def command(args: Any, warn: Callable[[str], None]) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # a file gone since it was read
-        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        print(f"error: {short_line(exc)}", file=sys.stderr)
         return 2
     if args.out.exists() and not args.out.is_dir():
         print(f"error: --out {args.out}: exists and is not a directory", file=sys.stderr)

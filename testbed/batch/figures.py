@@ -23,7 +23,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from testbed.batch.table import RESULTS, TABLE_FILES, _one_line, read_results
+from testbed.batch.table import RESULTS, TABLE_FILES, read_results, short_line
 
 __all__ = ["FALSIFY_MANIFEST", "is_batch_dir", "plot_batch", "plot_dir"]
 
@@ -120,7 +120,7 @@ def sweep_kinds(path: Path, warn: Warn | None = None) -> tuple[set[str], set[str
     except FileNotFoundError:
         return unknown(f"{path}: no {MANIFEST}")
     except (OSError, UnicodeDecodeError, ValueError) as exc:
-        return unknown(f"{manifest_path}: unreadable ({_one_line(exc)})")
+        return unknown(f"{manifest_path}: unreadable ({short_line(exc)})")
     sweep = manifest.get("sweep") if isinstance(manifest, dict) else None
     if isinstance(manifest, dict) and "sweep" in manifest and sweep is None:
         return set(), set()
@@ -137,7 +137,7 @@ def sweep_kinds(path: Path, warn: Warn | None = None) -> tuple[set[str], set[str
     try:
         doc = yaml.safe_load(data)
     except yaml.YAMLError as exc:
-        return unknown(f"{sweep_path}: unreadable ({_one_line(exc)})")
+        return unknown(f"{sweep_path}: unreadable ({short_line(exc)})")
     doc = doc if isinstance(doc, dict) else {}
     axes = set(_keys(doc.get("grid")))
     groups = doc.get("zip")

@@ -59,8 +59,8 @@ from testbed.batch.table import (
     TABLE_FILES,
     BatchError,
     ResultsTable,
-    _one_line,
     read_results,
+    short_line,
     write_results,
 )
 from testbed.specs import spec_columns
@@ -176,9 +176,6 @@ def result_row(job: Job, summary: dict[str, Any] | None, error: str | None,
     return row
 
 
-_row = result_row  # the old name (tests/test_batch_journal.py, scripts/bench_batch.py)
-
-
 # ---------------------------------------------------------------------------------------------
 # The batch directory: what it holds (batch.json), who writes it (the lock), stale staging
 
@@ -253,7 +250,7 @@ def _check_manifest(out_dir: Path, manifest: dict[str, Any] | None) -> None:
             if not isinstance(then, dict) or then.get("schema") != MANIFEST_SCHEMA:
                 raise ValueError(f"not a {MANIFEST_SCHEMA} manifest")
         except (OSError, UnicodeDecodeError, ValueError) as exc:
-            raise BatchError(f"{path}: cannot tell what batch --out holds ({_one_line(exc)})"
+            raise BatchError(f"{path}: cannot tell what batch --out holds ({short_line(exc)})"
                              ) from None  # fmt: skip
         if manifest is None:
             raise BatchError(f"{out_dir}: holds a testbed batch ({MANIFEST}); use another folder")
@@ -471,7 +468,7 @@ def _add_session(out_dir: Path, timing: dict[str, Any], warn: Callable[[str], No
         tmp.replace(path)
     except (OSError, ValueError, AttributeError) as exc:
         if warn is not None:
-            warn(f"{path}: could not record this session's timing ({_one_line(exc)})")
+            warn(f"{path}: could not record this session's timing ({short_line(exc)})")
 
 
 def _run_locked(

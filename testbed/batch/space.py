@@ -19,7 +19,7 @@ parameters' paths and distributions), with bounded axes only::
       seed: {integer: [1, 1000]}                              # the run seed
 
 Paths are ``--set`` paths (mapping keys, list indices, agent ids), checked as a sweep's are
-(:meth:`testbed.batch.sweep._Parser.path`: well formed, given once, none inside another); only
+(:meth:`testbed.batch.sweep.SweepParser.path`: well formed, given once, none inside another); only
 here ``seed`` may be an axis (an ``integer`` one, within 0 .. 2^63 - 1). ``uniform`` draws a
 float in [low, high], ``integer`` a whole number in [low, high], ``choice`` one of at least two
 distinct values; ``normal`` (a sweep's) has no bounds, so it is refused here. A path into a list
@@ -49,13 +49,14 @@ import yaml
 
 from testbed.batch.sweep import (
     MAX_SEED,
+    BaseScenario,
     RunSpec,
-    _Base,
-    _Parser,
-    _show,
+    SweepParser,
+    check_base_overrides,
     format_override,
     format_value,
     run_id_of,
+    show_value,
 )
 from testbed.build import build
 from testbed.errors import ScenarioError
@@ -176,7 +177,7 @@ def load_space(path: str | Path) -> Space:
     return _SpaceParser(source, node).space(data, path.stem)
 
 
-class _SpaceParser(_Parser):
+class _SpaceParser(SweepParser):
     """The sweep parser's checks (paths, values, whole numbers, errors with lines), with the
     ``space`` section and its bounded distributions."""
 
@@ -192,7 +193,7 @@ class _SpaceParser(_Parser):
                 )
         name = data.get("name", stem)
         if "name" in data and not (isinstance(name, str) and 0 < len(name) <= 100):
-            raise self.fail(("name",), "name", f"expected 1-100 characters, got {_show(name)}")
+            raise self.fail(("name",), "name", f"expected 1-100 characters, got {show_value(name)}")
         description = data.get("description", "")
         if not isinstance(description, str):
             raise self.fail(("description",), "description", "expected text")
@@ -219,13 +220,13 @@ class _SpaceParser(_Parser):
             self.path(path, loc, where)
         line = line_of(self.node, loc)
         if not isinstance(spec, dict) or len(spec) != 1:
-            raise self.fail(loc, where, f"expected one axis: {_USAGE}, got {_show(spec)}")
+            raise self.fail(loc, where, f"expected one axis: {_USAGE}, got {show_value(spec)}")
         ((kind, args),) = spec.items()
         if kind == "normal":
             raise self.fail(loc, where, "a search axis needs bounds: normal has none (use "
                             "uniform: [low, high])")  # fmt: skip
         if kind not in KINDS:
-            raise self.fail(loc, where, f"unknown axis {_show(kind)} (expected {_USAGE})")
+            raise self.fail(loc, where, f"unknown axis {show_value(kind)} (expected {_USAGE})")
         if path == SEED and kind != "integer":
             raise self.fail(loc, where, "the run seed is an integer axis: {integer: [low, high]}")
         if kind == "choice":
@@ -238,7 +239,7 @@ class _SpaceParser(_Parser):
         self.pair(args, loc, where, shape)
         if kind == "integer":
             if not all(isinstance(v, int) for v in args):
-                raise self.fail(loc, where, f"{shape} (whole numbers), got {_show(args)}")
+                raise self.fail(loc, where, f"{shape} (whole numbers), got {show_value(args)}")
             low, high = int(args[0]), int(args[1])
             if path == SEED:
                 low = self.whole(low, loc, where, 0, MAX_SEED)
@@ -260,20 +261,21 @@ class _SpaceParser(_Parser):
 # Against the scenario
 
 
-def read_base(given: str, base_overrides: list[str]) -> _Base:
+def read_base(given: str, base_overrides: list[str]) -> BaseScenario:
     """The scenario as given, read and built once with the search's ``--set`` overrides
     (its errors are the scenario's own)."""
-    return _Base.read(given, base_overrides)
+    return BaseScenario.read(given, base_overrides)
 
 
-def check_space(space: Space, base: _Base, base_overrides: list[str]) -> None:
+def check_space(space: Space, base: BaseScenario, base_overrides: list[str]) -> None:
     """Build the scenario at each end of each axis (every value of a choice): an end is valid
     when the scenario accepts it with the other axes as the scenario has them, or at their low
     ends, their high ends or their middles (so coupled fields, a loss and the burst length that
     allows it, are judged together). The first end no such point accepts is a
     :class:`ScenarioError` naming the space file, the axis and the end, with the scenario's own
     error (the others as the scenario has them)."""
-    _check_base_overrides(space, base_overrides)
+    check_base_overrides(base_overrides, {a.path: a.field for a in space.axes},
+                         f"an axis of {space.source}")  # fmt: skip
     for axis in space.axes:
         others = [a for a in space.axes if a is not axis]
         contexts = [{}] + [{a.path: pick(a) for a in others} for pick in (_low, _high, _middle)]
@@ -307,18 +309,7 @@ def _middle(axis: SpaceAxis) -> Any:
     return axis.args[len(axis.args) // 2]
 
 
-def _check_base_overrides(space: Space, base_overrides: list[str]) -> None:
-    """A ``--set`` on a searched path would be silently overwritten by the search."""
-    for item in base_overrides:
-        path = item.split("=", 1)[0].strip()
-        for axis in space.axes:
-            p = axis.path
-            if path == p or path.startswith(p + ".") or p.startswith(path + "."):
-                raise ScenarioError("--set", path, f"is also an axis of {space.source} "
-                                    f"({axis.field}); drop one of them")  # fmt: skip
-
-
-def _end_error(space: Space, base: _Base, axis: SpaceAxis, what: str,
+def _end_error(space: Space, base: BaseScenario, axis: SpaceAxis, what: str,
                exc: ScenarioError) -> ScenarioError:  # fmt: skip
     parts = axis.path.split(".")
     lists = [".".join(parts[:k]) for k, part in enumerate(parts) if part.isdigit() and k]
@@ -332,7 +323,7 @@ def _end_error(space: Space, base: _Base, axis: SpaceAxis, what: str,
     return ScenarioError(space.source, axis.field, message, axis.line)
 
 
-def scenario_of(base: _Base, values: dict[str, Any]) -> Any:
+def scenario_of(base: BaseScenario, values: dict[str, Any]) -> Any:
     """The validated, built scenario of one point (``seed`` sets the run seed); ScenarioError
     when the scenario refuses it (``--set`` as the source when a path is not in the
     scenario)."""
@@ -348,7 +339,7 @@ def scenario_of(base: _Base, values: dict[str, Any]) -> Any:
     return scenario
 
 
-def point_spec(base: _Base, values: dict[str, Any], base_overrides: list[str],
+def point_spec(base: BaseScenario, values: dict[str, Any], base_overrides: list[str],
                index: int) -> RunSpec:  # fmt: skip
     """The run of one point (a value per axis path): validated and built like a batch run, its
     run id the resolved scenario's. ``index`` is its evaluation number. ScenarioError when the

@@ -66,10 +66,9 @@ from testbed.scenario import (
     Scenario,
     apply_override,
     check_fields,
-    format_loc,
     line_of,
-    list_index,
     load_yaml,
+    override_loc,
     resolve_scenario_path,
     shipped_scenarios,
     validate_data,
@@ -219,10 +218,10 @@ def load_sweep(path: str | Path) -> Sweep:
     path = resolve_sweep_path(path)
     source = str(path)
     data, node = load_yaml(path)
-    return _Parser(source, node).sweep(data, path.stem)
+    return SweepParser(source, node).sweep(data, path.stem)
 
 
-class _Parser:
+class SweepParser:
     """Checks the sweep data; every failure names the sweep file, the field and the line."""
 
     def __init__(self, source: str, node: yaml.Node | None) -> None:
@@ -245,7 +244,7 @@ class _Parser:
         if "name" in data and not (isinstance(name, str) and _NAME.fullmatch(name)):
             raise self.fail(
                 ("name",), "name", "expected 1-100 letters, digits, '_', '-' or '.', got "
-                f"{_show(name)}",
+                f"{show_value(name)}",
             )  # fmt: skip
         description = data.get("description", "")
         if not isinstance(description, str):
@@ -360,10 +359,14 @@ class _Parser:
         line = line_of(self.node, loc)
         usage = "{uniform: [low, high]}, {normal: [mean, sigma]} or {choice: [values...]}"
         if not isinstance(spec, dict) or len(spec) != 1:
-            raise self.fail(loc, where, f"expected one distribution: {usage}, got {_show(spec)}")
+            raise self.fail(
+                loc, where, f"expected one distribution: {usage}, got {show_value(spec)}"
+            )
         ((kind, args),) = spec.items()
         if kind not in DISTRIBUTIONS:
-            raise self.fail(loc, where, f"unknown distribution {_show(kind)} (expected {usage})")
+            raise self.fail(
+                loc, where, f"unknown distribution {show_value(kind)} (expected {usage})"
+            )
         if kind == "choice":
             items = self.choices(path, args, (*loc, kind), where)
             return Distribution(path, kind, tuple(items), where, line)
@@ -385,7 +388,7 @@ class _Parser:
         """A dotted scenario path, not swept elsewhere in the file and not inside another."""
         if not isinstance(path, str) or not _PATH.fullmatch(path):
             raise self.fail(
-                loc, where, f"{_show(path)} is not a scenario path: dotted field names, list "
+                loc, where, f"{show_value(path)} is not a scenario path: dotted field names, list "
                 "indices or agent ids, e.g. agents.uav1.alpha",
             )  # fmt: skip
         if path == "seed":
@@ -407,7 +410,7 @@ class _Parser:
         """A non-empty list of plain, finite YAML values that survive a ``--set`` round trip."""
         label = f"{what} needs a" if what else "expected a"
         if not isinstance(values, list):
-            raise self.fail(loc, where, f"{label} list of values, got {_show(values)}")
+            raise self.fail(loc, where, f"{label} list of values, got {show_value(values)}")
         if not values:
             raise self.fail(loc, where, "empty list: give at least one value")
         for k, v in enumerate(values):
@@ -431,10 +434,10 @@ class _Parser:
         """``args`` as a list of two finite numbers (``shape`` opens each error: ``uniform needs
         [low, high]``)."""
         if not isinstance(args, list) or len(args) != 2:
-            raise self.fail(loc, where, f"{shape}, got {_show(args)}")
+            raise self.fail(loc, where, f"{shape}, got {show_value(args)}")
         for v in args:
             if isinstance(v, bool) or not isinstance(v, int | float):
-                raise self.fail(loc, where, f"{shape} (numbers), got {_show(args)}")
+                raise self.fail(loc, where, f"{shape} (numbers), got {show_value(args)}")
             if not math.isfinite(v):
                 raise self.fail(loc, where, f"{shape}: NaN and infinities are not allowed")
         return args
@@ -455,7 +458,7 @@ class _Parser:
 
     def whole(self, value: Any, loc: tuple[Any, ...], where: str, low: int, high: int) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(loc, where, f"expected a whole number, got {_show(value)}")
+            raise self.fail(loc, where, f"expected a whole number, got {show_value(value)}")
         if not low <= value <= high:
             raise self.fail(loc, where, f"must be at least {low} and at most {high}, got {value}")
         return value
@@ -480,7 +483,7 @@ def _count(n: int) -> str:
     return f"{n} value" if n == 1 else f"{n} values"
 
 
-def _show(value: Any) -> str:
+def show_value(value: Any) -> str:
     """A value in an error message: bounded in time and length (:func:`testbed.errors.show`)."""
     return show(value, 60)
 
@@ -492,13 +495,13 @@ def format_value(value: Any) -> str:
     if text.endswith("\n..."):
         text = text[: -len("\n...")].strip()
     if "\n" in text or "\r" in text:
-        raise ValueError(f"{_show(value)} cannot be written as a one-line --set value")
+        raise ValueError(f"{show_value(value)} cannot be written as a one-line --set value")
     try:
         back = yaml.safe_load(text)
     except yaml.YAMLError:
         back = None
     if json.dumps(back, sort_keys=True) != json.dumps(value, sort_keys=True):
-        raise ValueError(f"{_show(value)} does not survive a YAML round trip")
+        raise ValueError(f"{show_value(value)} does not survive a YAML round trip")
     return text
 
 
@@ -538,7 +541,7 @@ def run_id_of(scenario: Scenario) -> str:
 
 
 @dataclass
-class _Base:
+class BaseScenario:
     """A scenario as given, read once: its data after the batch's overrides, validated."""
 
     given: str
@@ -548,7 +551,7 @@ class _Base:
     seed: int
 
     @classmethod
-    def read(cls, given: str, base_overrides: Sequence[str]) -> _Base:
+    def read(cls, given: str, base_overrides: Sequence[str]) -> BaseScenario:
         """As :func:`testbed.scenario.read_scenario` + build: errors are the scenario's own."""
         path = resolve_scenario_path(given)
         source = str(path)
@@ -566,19 +569,7 @@ class _Base:
     def loc_of(self, path: str) -> str:
         """A sweep path as the scenario's errors name it (``agents.uav1.alpha`` ->
         ``agents[0].alpha``)."""
-        here: Any = self.data
-        loc: list[Any] = []
-        for part in path.split("."):
-            if isinstance(here, list):
-                index = list_index(here, part)
-                if index is None:
-                    return format_loc((*loc, part))
-                loc.append(index)
-                here = here[index]
-            else:
-                loc.append(part)
-                here = here.get(part) if isinstance(here, dict) else None
-        return format_loc(tuple(loc))
+        return override_loc(path, self.data)
 
 
 def expand(
@@ -616,14 +607,16 @@ def expand(
         )  # fmt: skip
     base_overrides = list(base_overrides)
     if sweep is not None:
-        _check_base_overrides(sweep, base_overrides)
+        fields = {s.path: s.field for axis in sweep.axes for s in axis.entries[0]}
+        fields.update({d.path: d.field for d in (sweep.random.params if sweep.random else ())})
+        check_base_overrides(base_overrides, fields, f"swept by {sweep.source}")
     points = sweep.points() if sweep is not None else [()]
     texts = [tuple(format_override(s.path, s.value) for s in point) for point in points]
 
     specs: list[RunSpec] = []
     by_id: dict[str, tuple[RunSpec, tuple[Setting, ...]]] = {}
     for given in scenarios:
-        base = _Base.read(given, base_overrides)
+        base = BaseScenario.read(given, base_overrides)
         if n_seeds is None:
             seed_list = [base.seed]
         else:
@@ -669,17 +662,16 @@ def expand(
     return specs
 
 
-def _check_base_overrides(sweep: Sweep, base_overrides: list[str]) -> None:
-    """A ``--set`` on a swept path would be silently overwritten by the sweep."""
-    fields = {s.path: s.field for axis in sweep.axes for s in axis.entries[0]}
-    fields.update({d.path: d.field for d in (sweep.random.params if sweep.random else ())})
+def check_base_overrides(base_overrides: Sequence[str], fields: dict[str, str], by: str) -> None:
+    """A ``--set`` (``base_overrides``: ``path=value`` items) on a path that a sweep or a search
+    also sets, or inside one or above one, would be silently overwritten: ScenarioError on
+    ``--set`` naming it, ``by`` (``swept by FILE``, ``an axis of FILE``) and the field that sets
+    the path (``fields``: path -> field, in file order; the first clash is the one named)."""
     for item in base_overrides:
         path = item.split("=", 1)[0].strip()
         for swept, where in fields.items():
             if path == swept or path.startswith(swept + ".") or swept.startswith(path + "."):
-                raise ScenarioError(
-                    "--set", path, f"is also swept by {sweep.source} ({where}); drop one of them"
-                )
+                raise ScenarioError("--set", path, f"is also {by} ({where}); drop one of them")
 
 
 def _sweep_error(sweep: Sweep, setting: Setting, message: str) -> ScenarioError:
@@ -691,7 +683,7 @@ def _point_error(
     sweep: Sweep | None,
     point: tuple[Setting, ...],
     k: int,
-    base: _Base,
+    base: BaseScenario,
 ) -> ScenarioError:
     """A scenario's error at one sweep point, attributed to the swept value that caused it."""
     if sweep is None or not point:
@@ -730,7 +722,7 @@ def _duplicate_error(
     second: RunSpec,
     second_point: tuple[Setting, ...],
     sweep: Sweep | None,
-    base: _Base,
+    base: BaseScenario,
 ) -> ScenarioError:
     """Two runs of the batch resolve to the same scenario."""
 

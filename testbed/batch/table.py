@@ -71,7 +71,8 @@ class BatchError(ValueError):
     """A batch directory that cannot be used as asked (one line, naming the file)."""
 
 
-def _one_line(exc: BaseException | str) -> str:
+def short_line(exc: BaseException | str) -> str:
+    """An error (or its text) for a message: one line, at most 200 characters."""
     text = " ".join(str(exc).split())
     return text if len(text) <= 200 else text[:197] + "..."
 
@@ -116,13 +117,13 @@ def _read_table(out_dir: Path, warn: Warn | None) -> list[dict[str, Any]]:
         try:
             return _table_rows(pq.read_table(path))
         except (OSError, ValueError, pa.ArrowException) as exc:
-            problem = f"is not a readable results table ({_one_line(exc)})"
+            problem = f"is not a readable results table ({short_line(exc)})"
     try:
         options = pacsv.ConvertOptions(column_types=dict.fromkeys(_STRING_COLUMNS, pa.string()),
                                        strings_can_be_null=True)  # fmt: skip
         rows = _table_rows(pacsv.read_csv(csv_path, convert_options=options))
     except (OSError, ValueError, pa.ArrowException) as exc:
-        why = "is missing" if not csv_path.exists() else f"cannot replace it ({_one_line(exc)})"
+        why = "is missing" if not csv_path.exists() else f"cannot replace it ({short_line(exc)})"
         raise BatchError(
             f"{path}: {problem} and {csv_path.name} {why}; move them aside to start the table "
             "again (the run directories stay)"

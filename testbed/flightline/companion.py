@@ -31,6 +31,7 @@ The figures (loop jitter and overruns, packets) are printed at the end.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import select
@@ -53,6 +54,7 @@ from testbed.errors import ScenarioError
 from testbed.flightline.clock import Scheduler, VehicleClock
 from testbed.flightline.companion_stack import ControllerStack
 from testbed.flightline.mavio import LinkError, ListenLink, PeerLink, VehicleLink
+from testbed.signals import handling
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 FBWA_MODE = 5  # ArduPlane custom_mode of FBWA
@@ -218,6 +220,7 @@ class Companion:
         net = sc.environment.network
         self.own_limit_s = OWN_STALE_DEFAULT_S if net is None else float(net.max_age_s)
         self.stop_reason: str | None = None
+        self.signals_seen: list[int] = []  # SIGINT / SIGTERM while flying (:meth:`on_signal`)
         self.overrides_sent = 0
         self.broadcasts = 0
         self.leader_samples = 0
@@ -456,8 +459,14 @@ class Companion:
                 self._bad_reported[link.name] = bad
                 self._last_bad_note = wall
 
+    def on_signal(self, signum: int, _frame: object) -> None:
+        """The SIGINT / SIGTERM handler while flying (:func:`run_companion` installs it): the
+        loop stops at its next wait (async-signal-safe: only appends)."""
+        self.signals_seen.append(signum)
+
     def fly(self) -> int:
-        """The control loop until a signal, ``--duration`` or a safe stop; the exit code."""
+        """The control loop until a signal (:meth:`on_signal`), ``--duration`` or a safe stop;
+        the exit code."""
         stack = self.stack
         period = stack.period_s
         t0 = math.ceil(self.clock.now() / period) * period
@@ -466,17 +475,7 @@ class Companion:
         sched = Scheduler(self.clock, period, t0)
         self.scheduler = sched
         t_end = None if self.cfg.duration_s is None else t0 + self.cfg.duration_s
-        stop: list[int] = []
-        previous = {}
-
-        def on_signal(signum: int, _frame: object) -> None:
-            stop.append(signum)
-
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                previous[sig] = signal.signal(sig, on_signal)
-            except ValueError:  # not the main thread
-                pass
+        stop = self.signals_seen
         code = EXIT_OK
         next_report = time.monotonic() + self.cfg.report_every_s
         self.t_first, self.t_last = t0, t0
@@ -523,8 +522,6 @@ class Companion:
         except LinkError as exc:
             self.stop_reason = str(exc)
             code = EXIT_FAILED
-        finally:  # a signal from here on only waits for the figures (run_companion restores)
-            self.previous_handlers = previous
         if stop:
             name = signal.Signals(stop[0]).name
             self.stop_reason = f"stopped by {name}"
@@ -711,35 +708,35 @@ def run_companion(cfg: CompanionConfig) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     node = Companion(cfg, built, plan)
-    try:
+    with contextlib.ExitStack() as flight:  # the stop handlers, from the flight to its figures
         try:
-            node.open()
+            try:
+                node.open()
+                if not cfg.quiet:
+                    _say(_plan_text(node))
+                node.wait_for_vehicles()
+            except LinkError as exc:
+                print(f"error: {exc}", file=sys.stderr)
+                return EXIT_BAD_INPUT
+            except KeyboardInterrupt:
+                _say("stopped by SIGINT before flight; no RC override was sent")
+                return EXIT_OK
             if not cfg.quiet:
-                _say(_plan_text(node))
-            node.wait_for_vehicles()
-        except LinkError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return EXIT_BAD_INPUT
-        except KeyboardInterrupt:
-            _say("stopped by SIGINT before flight; no RC override was sent")
-            return EXIT_OK
-        if not cfg.quiet:
-            if cfg.start_at_s is not None:
+                if cfg.start_at_s is not None:
+                    _say(
+                        f"connected at vehicle time {node.clock.now():.1f} s; no override before "
+                        f"{cfg.start_at_s:g} s (--start-at)"
+                    )
                 _say(
-                    f"connected at vehicle time {node.clock.now():.1f} s; no override before "
-                    f"{cfg.start_at_s:g} s (--start-at)"
+                    f"flying {', '.join(node.ids[k] for k in plan.own)}: RC overrides at "
+                    f"{1 / node.stack.period_s:g} Hz from {cfg.sysid}/{cfg.compid}"
                 )
-            _say(
-                f"flying {', '.join(node.ids[k] for k in plan.own)}: RC overrides at "
-                f"{1 / node.stack.period_s:g} Hz from {cfg.sysid}/{cfg.compid}"
-            )
-        code = node.fly()
-    finally:
-        node.close()
-    fig = node.figures()
-    print_figures(fig)
-    for sig, handler in getattr(node, "previous_handlers", {}).items():
-        signal.signal(sig, handler)
+            flight.enter_context(handling((signal.SIGINT, signal.SIGTERM), node.on_signal))
+            code = node.fly()
+        finally:
+            node.close()
+        fig = node.figures()
+        print_figures(fig)
     if cfg.stats_json is not None:
         try:
             cfg.stats_json.write_text(json.dumps(fig, indent=1) + "\n", encoding="utf-8")

@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from testbed.errors import ScenarioError
+from testbed.signals import handling
 
 DEFAULT_BASE_PORT = 14550  # ArduPilot SITL's first MAVLink UDP output
 PORT_STEP = 10  # SITL instance k uses 14550 + 10 k
@@ -134,17 +135,8 @@ def _stop_signals(request_stop: Callable[[], None]) -> Iterator[None]:
         asked.append(signum)
         request_stop()
 
-    previous: dict[int, Any] = {}
-    try:
-        for s in names:
-            previous[s] = signal.signal(s, handler)
-    except ValueError:
-        pass
-    try:
+    with handling(names, handler):
         yield
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
 
 
 def serve(o: ServeOptions, out: Callable[[str], None] = print) -> int:
