@@ -69,16 +69,26 @@ class WaypointL1:
         self.wp = np.asarray(waypoints, dtype=float)
         self.p = params
         self.segment = 0  # flying from wp[segment] to wp[segment + 1]
+        # per leg k (wp[k] to wp[k + 1]): its start, length (m) and unit track (north-east),
+        # computed when first flown (as each call used to, so a zero-length leg warns then)
+        self._legs: list[tuple[Array, float, Array] | None] = [None] * len(self.wp)
+
+    def _leg(self, k: int) -> tuple[Array, float, Array]:
+        leg = self._legs[k]
+        if leg is None:
+            a = self.wp[k]
+            b = self.wp[(k + 1) % len(self.wp)]
+            length = float(np.linalg.norm(b - a))
+            leg = self._legs[k] = (a, length, (b - a) / length)
+        return leg
 
     def accel(self, pos: Array, vel: Array) -> float:
         """a_lat (m/s^2) from the horizontal position and velocity (north-east)."""
         vg = max(float(np.hypot(*vel)), 0.1)
         l1 = self.p.NAVL1_DAMPING * self.p.NAVL1_PERIOD * vg / math.pi
-        for _ in range(len(self.wp)):  # skip legs already within the turn distance
-            a = self.wp[self.segment % len(self.wp)]
-            b = self.wp[(self.segment + 1) % len(self.wp)]
-            length = float(np.linalg.norm(b - a))
-            track = (b - a) / length
+        legs = self._legs
+        for _ in range(len(legs)):  # skip legs already within the turn distance
+            a, length, track = legs[self.segment % len(legs)] or self._leg(self.segment % len(legs))
             if length - float(np.dot(pos - a, track)) >= l1:
                 break
             self.segment += 1

@@ -30,8 +30,6 @@ class LeaderGuidanceBlock:
         self.encoder = RcOverrideEncoder(index + 1, *(source or ()))
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
-        from testbed.autopilot.fbwa import pitch_pwm, roll_pwm, throttle_pwm
-
         st = bus[keys.AIRCRAFT]
         k = self.index
         roll, pitch, thr = self.guidance.step(
@@ -43,7 +41,38 @@ class LeaderGuidanceBlock:
         if not all(math.isfinite(x) for x in targets):
             bus[keys.RC_FRAMES_LEADER] = [None]  # nothing to encode; the loop ends the run
             return None
-        pwm = [round(float(x)) for x in (roll_pwm(roll, p), pitch_pwm(pitch, p),
-                                          throttle_pwm(thr, p))]  # fmt: skip
+        pwm = [round(x) for x in (scalar_roll_pwm(roll, p), scalar_pitch_pwm(pitch, p),
+                                   scalar_throttle_pwm(thr, p))]  # fmt: skip
         bus[keys.RC_FRAMES_LEADER] = [self.encoder.encode(*pwm)]
         return None
+
+
+# Scalar twins of testbed.autopilot.fbwa's roll_pwm, pitch_pwm and throttle_pwm for one target
+# in Python floats (each numpy call on a 0-d value costs about 2 us): the same operations in
+# the same order (math.degrees and np.degrees both multiply by 180 / pi), so the same bits
+# (tests/test_network_fast_paths.py checks them against fbwa's over random targets).
+
+
+def _scalar_pwm_for(v: float, limit_lo: float, limit_hi: float, params) -> float:
+    """fbwa.pwm_for of one value ``v`` (same unit as the limits): the PWM (us) of target v."""
+    if v >= 0:
+        return params.RC_TRIM_US + (params.RC_MAX_US - params.RC_TRIM_US) * v / limit_hi
+    return params.RC_TRIM_US - (params.RC_TRIM_US - params.RC_MIN_US) * v / limit_lo
+
+
+def scalar_roll_pwm(roll_rad: float, params) -> float:
+    """PWM (us) for a roll target (rad): fbwa.roll_pwm of one value."""
+    lim = params.ROLL_LIMIT_DEG
+    return _scalar_pwm_for(math.degrees(roll_rad), -lim, lim, params)
+
+
+def scalar_pitch_pwm(pitch_rad: float, params) -> float:
+    """PWM (us) for a pitch target (rad): fbwa.pitch_pwm of one value."""
+    return _scalar_pwm_for(
+        math.degrees(pitch_rad), params.PTCH_LIM_MIN_DEG, params.PTCH_LIM_MAX_DEG, params
+    )
+
+
+def scalar_throttle_pwm(throttle: float, params) -> float:
+    """PWM (us) for a throttle fraction 0..1: fbwa.throttle_pwm of one value."""
+    return params.RC_MIN_US + (params.RC_MAX_US - params.RC_MIN_US) * float(throttle)

@@ -245,6 +245,10 @@ class Radio:
     def __post_init__(self) -> None:
         self._decoded: dict[bytes, list[StateSample]] = {}
         self._limit = 16 * len(self.broadcasts) + 64
+        # encode_fields(sender, t, position, velocity, euler) -> bytes: the codec's prepared
+        # variant where it has one (its decode of those bytes then skips parsing them)
+        codec = self.codec
+        self.encode = getattr(codec, "encode_fields_prepared", None) or codec.encode_fields
 
     def decode(self, payload: bytes) -> list[StateSample]:
         """Decode once per distinct payload (every receiver of a broadcast gets the same bytes);
@@ -278,7 +282,7 @@ class BroadcastBlock:
         radio = self.radio
         positions = true_pos if radio.needs_positions else None
         pos_l, vel_l, euler_l = est_pos.tolist(), est_vel.tolist(), euler.tolist()
-        encode, send, sent = radio.codec.encode_fields, radio.network.send, radio.broadcasts
+        encode, send, sent = radio.encode, radio.network.send, radio.broadcasts
         isfinite = math.isfinite
         for k, (p, v) in enumerate(zip(pos_l, vel_l, strict=True)):
             if not (isfinite(p[0]) and isfinite(p[1]) and isfinite(p[2]) and isfinite(v[0])

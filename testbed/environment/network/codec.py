@@ -35,6 +35,11 @@ send time              time_boot_ms (uint32, ms)   1 ms (|error| <= 0.5 ms); 0 <
 
 Decoding never raises on bad input: garbage, a bad CRC, a truncated frame, another message id or
 an unpaired half are skipped and counted in :class:`DecodeCounters`.
+
+In the simulator the sender and the receivers share one codec, so
+:meth:`StateCodec.encode_fields_prepared` also makes, from the wire values it packs, the sample
+that decoding those bytes gives, and the first ``decode`` of the very same bytes returns it
+without parsing them (the same bits: ``tests/test_network_fast_paths.py``).
 """
 
 from __future__ import annotations
@@ -129,6 +134,12 @@ class DecodeCounters:
     decoded: int = 0
 
 
+PREPARED_LIMIT = 4096
+"""The most samples :meth:`StateCodec.encode_fields_prepared` keeps for payloads not yet
+decoded (lost packets' samples are never taken: the oldest go first)."""
+_FLOAT32X3 = struct.Struct("<3f")
+
+
 def _wrap_pi(angle: float) -> float:
     """Angle (rad) wrapped to [-pi, pi)."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
@@ -175,6 +186,8 @@ class StateCodec:
         self._seq: dict[int, int] = {}  # per sender: the sequence number of its next frame
         self._parser = _new_parser()
         self._geo = GeodeticE7(origin)
+        # payload -> the sample decode returns for it (encode_fields_prepared), oldest first
+        self._prepared: dict[bytes, StateSample] = {}
 
     def sequence(self, sender: int) -> int:
         """The sequence number the next frame from ``sender`` will carry (0..255)."""
@@ -206,6 +219,44 @@ class StateCodec:
     ) -> bytes:
         """:meth:`encode` from plain values (the simulator's hot path; the caller guarantees
         what :class:`StateSample` would check: a valid sender, finite values, t >= 0)."""
+        return self._pack_fields(sender, t_send_s, position_ned_m, velocity_ned_mps, euler_rad)[0]
+
+    def encode_fields_prepared(
+        self,
+        sender: int,
+        t_send_s: float,
+        position_ned_m: list[float],
+        velocity_ned_mps: list[float],
+        euler_rad: list[float],
+    ) -> bytes:
+        """:meth:`encode_fields`, and the sample that :meth:`decode` of these very bytes returns
+        is made now from the wire fields (the same ints and float32 values the frames carry) and
+        kept until the first ``decode`` of the bytes takes it (counted as decoded then), which
+        so skips parsing and checking the frames. Bytes changed on the way are other bytes:
+        they are parsed as usual. At most :data:`PREPARED_LIMIT` are kept (the oldest go
+        first; a payload whose sample went is simply parsed)."""
+        payload, t_ms, lat, lon, rel_mm, v_cm, euler = self._pack_fields(
+            sender, t_send_s, position_ned_m, velocity_ned_mps, euler_rad
+        )
+        if math.isfinite(euler[0]) and math.isfinite(euler[1]) and math.isfinite(euler[2]):
+            # (else decode counts the pair as bad: left to it)
+            prepared = self._prepared
+            prepared[payload] = self._sample_fields(sender, t_ms, lat, lon, rel_mm, v_cm, euler)
+            if len(prepared) > PREPARED_LIMIT:
+                del prepared[next(iter(prepared))]
+        return payload
+
+    def _pack_fields(
+        self,
+        sender: int,
+        t_send_s: float,
+        position_ned_m: list[float],
+        velocity_ned_mps: list[float],
+        euler_rad: list[float],
+    ) -> tuple[bytes, int, int, int, int, tuple[int, int, int], list[float]]:
+        """(bytes, time_boot_ms, lat, lon, relative_alt, (vx, vy, vz), [roll, pitch, yaw]) of
+        one broadcast: the two frames and the wire values they carry (the angles as float32,
+        yaw wrapped, as :meth:`decode` reads them back)."""
         if t_send_s > MAX_TIME_S:
             raise ValueError(f"t_send_s {t_send_s} s does not fit uint32 time_boot_ms")
         seq = self._seq.get(sender, 0)
@@ -219,12 +270,15 @@ class StateCodec:
         if not (-INT16_MAX <= v_cm[0] <= INT16_MAX and -INT16_MAX <= v_cm[1] <= INT16_MAX
                 and -INT16_MAX <= v_cm[2] <= INT16_MAX):  # fmt: skip
             v_cm = (self._velocity_cm(vn), self._velocity_cm(ve), self._velocity_cm(vd))
+        yaw_wrapped = _wrap_pi(yaw)
         first = GLOBAL_POSITION_INT.pack(seq, sender, COMPONENT_ID, (
             t_ms, lat_e7, lon_e7, alt_mm, rel_mm, *v_cm, hdg))  # fmt: skip
         second = ATTITUDE.pack((seq + 1) % 256, sender, COMPONENT_ID,
-                               (t_ms, roll, pitch, _wrap_pi(yaw), 0.0, 0.0, 0.0))  # fmt: skip
+                               (t_ms, roll, pitch, yaw_wrapped, 0.0, 0.0, 0.0))  # fmt: skip
         self._seq[sender] = (seq + 2) % 256
-        return first + second
+        # the angles as the frame carries them: float32, rounded as struct packs them
+        euler = list(_FLOAT32X3.unpack(_FLOAT32X3.pack(roll, pitch, yaw_wrapped)))
+        return first + second, t_ms, lat_e7, lon_e7, rel_mm, v_cm, euler
 
     def _parse(self, data: bytes) -> list[mavlink2.MAVLink_message]:
         """pymavlink's messages in ``data`` (bad chunks as MAVLink_bad_data); never raises.
@@ -251,6 +305,11 @@ class StateCodec:
 
     def decode(self, data: bytes) -> list[StateSample]:
         """The samples in one received datagram, in the order their first frame appeared."""
+        if self._prepared and type(data) is bytes:  # made by encode_fields_prepared
+            sample = self._prepared.pop(data, None)
+            if sample is not None:
+                self.counters.decoded += 1
+                return [sample]
         fast = self._decode_pair(data)
         if fast is not None:
             return fast
