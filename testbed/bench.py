@@ -40,7 +40,8 @@ and (e) are interleaved the same way.
 
 ``--json`` writes ``{"rows": [...]}``: a row per size (keyed ``n``), the row of (d) (keyed
 ``scenario``) and a row per start-up command (keyed ``startup``: ``run_1s``, ``python_c_jsbsim``,
-``help``, ``validate``; ``run_1s`` also carries ``over_python_c``).
+``help``, ``validate``, each with ``wall_s`` and ``cpu_s``; ``run_1s`` also carries
+``over_python_c`` and ``cpu_over_python_c``).
 """
 
 from __future__ import annotations
@@ -292,42 +293,62 @@ def startup_commands(folder: Path) -> dict[str, list[str]]:
     }
 
 
-def _wall_s(name: str, cmd: list[str]) -> float:
-    """Seconds from launching ``cmd`` to its exit; RuntimeError when it fails."""
-    t0 = time.perf_counter()
+def _children_cpu_s() -> float:
+    """User + system CPU seconds of this process's waited-for children so far."""
+    import resource  # POSIX (as is the rest of the testbed's process handling)
+
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _wall_s(name: str, cmd: list[str]) -> tuple[float, float]:
+    """Seconds from launching ``cmd`` to its exit, and the CPU seconds (user + system) it used:
+    a shared machine's load stretches the first far more than the second. RuntimeError when it
+    fails."""
+    cpu0, t0 = _children_cpu_s(), time.perf_counter()
     proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                           check=False)  # fmt: skip
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, _children_cpu_s() - cpu0
     if proc.returncode != 0:
         tail = " ".join(proc.stderr.split()[-40:])
         raise RuntimeError(f"start-up command {name} exited {proc.returncode}: {tail}")
-    return wall
+    return wall, cpu
 
 
 def run_startup(repeats: int = 3, out=print) -> list[dict[str, Any]]:
     """(e): each :data:`STARTUP` command once untimed, then ``repeats`` times interleaved; a row
-    per command (keyed ``startup``) with the median wall time, printed as a table."""
+    per command (keyed ``startup``) with the median wall time and the median CPU time
+    (``cpu_s``, user + system, which the machine's load disturbs less), printed as a table;
+    ``run_1s`` also carries both ratios to ``python_c_jsbsim``."""
     tmp = Path(tempfile.mkdtemp(prefix="testbed-bench-startup-"))
     try:
         commands = startup_commands(tmp)
         samples: dict[str, list[float]] = {name: [] for name in commands}
+        cpu: dict[str, list[float]] = {name: [] for name in commands}
         for k in range(repeats + 1):  # the first round warms the caches, untimed
             for name, cmd in commands.items():
                 shutil.rmtree(tmp / "run", ignore_errors=True)  # each run writes a new one
-                wall = _wall_s(name, cmd)
+                wall, used = _wall_s(name, cmd)
                 if k:
                     samples[name].append(wall)
+                    cpu[name].append(used)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     rows = [{"startup": name, "command": STARTUP[name], "repeats": repeats,
-             "wall_s": float(np.median(samples[name])), "samples_s": samples[name]}
+             "wall_s": float(np.median(samples[name])), "samples_s": samples[name],
+             "cpu_s": float(np.median(cpu[name])), "samples_cpu_s": cpu[name]}
             for name in commands]  # fmt: skip
-    runs, base = samples["run_1s"], samples["python_c_jsbsim"]
-    rows[0]["over_python_c"] = float(np.median([r / b for r, b in zip(runs, base, strict=True)]))
-    out(f"\n{'start-up, whole processes (median of ' + str(repeats) + ')':<58} {'wall s':>7}")
+    for key, times in (("over_python_c", samples), ("cpu_over_python_c", cpu)):
+        runs, base = times["run_1s"], times["python_c_jsbsim"]
+        rows[0][key] = float(np.median([r / b for r, b in zip(runs, base, strict=True)]))
+    out(f"\n{'start-up, whole processes (median of ' + str(repeats) + ')':<58} {'wall s':>7}"
+        f" {'cpu s':>6}")  # fmt: skip
     for row in rows:
-        extra = f"  {row['over_python_c']:.1f}x python -c" if "over_python_c" in row else ""
-        out(f"  {row['command']:<56} {row['wall_s']:>7.2f}{extra}")
+        extra = ""
+        if "over_python_c" in row:
+            extra = (f"  {row['over_python_c']:.1f}x python -c"
+                     f" ({row['cpu_over_python_c']:.1f}x in CPU)")  # fmt: skip
+        out(f"  {row['command']:<56} {row['wall_s']:>7.2f} {row['cpu_s']:>6.2f}{extra}")
     return rows
 
 

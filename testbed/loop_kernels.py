@@ -20,16 +20,26 @@ Every kernel has one explicit signature: inputs are read-only arrays of any layo
 strided views are accepted without copies), outputs and states are C-contiguous arrays the
 caller owns, so one machine-code object serves every call. ``cache=True`` stores them next to
 this file (``__pycache__``, or numba's user-wide cache where that is not writable), so only the
-first process after an install or an edit of this file compiles them (a few seconds in all);
-later processes load them all in well under a second (numba's own start-up aside). This module
-imports numba; the classes that use it import it when they are built (when a run is assembled,
-so that no control period pays the load), never at module import, so the command line's
-start-up (``--help``, ``validate``) does not.
+first process after an install or an edit of this file compiles them (a few seconds in all).
+
+Each kernel is loaded (from that cache, or compiled) on its first access as an attribute of
+this module, ``from testbed.loop_kernels import ins_kernel`` included (:func:`__getattr__`),
+not at import: a run loads only the kernels its blocks use (a cached load costs about 10 ms
+of CPU a kernel here; the first load of the process also pays numba's typing and target set-up,
+about 0.6 s, which imports scipy.linalg for numba's BLAS check), and :func:`loaded_kernels` says
+which were. Then the module attribute is the numba dispatcher
+itself, so a call pays nothing for the laziness. This module imports numba; the classes that use
+it import it when they are built (when a run is assembled, so that no control period pays the
+load), never at module import, so the command line's start-up (``--help``, ``validate``) does
+not.
 """
 
 from __future__ import annotations
 
 import math
+import threading
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -49,6 +59,22 @@ _OB1 = nt.Array(nt.boolean, 1, "C")
 _OPTIONS = {"cache": True, "error_model": "numpy", "nogil": True}
 RAD2DEG = 180.0 / math.pi  # numpy's degrees(x) is x * (180.0 / pi)
 TWO_PI = 2.0 * math.pi
+
+_KERNELS: dict[str, tuple[Callable[..., Any], Any]] = {}
+"""Each kernel's Python function and signature, by name, until its first access compiles it
+(the functions are not module attributes: :func:`__getattr__` is called for their names)."""
+_LOADING = threading.Lock()
+
+
+def _kernel(signature: Any) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """Declare the decorated function a kernel of ``signature``, compiled with :data:`_OPTIONS`
+    on its first access (:func:`__getattr__`); the name is unbound at the end of the module."""
+
+    def declare(func: Callable[..., Any]) -> Callable[..., Any]:
+        _KERNELS[func.__name__] = (func, signature)
+        return func
+
+    return declare
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -132,7 +158,7 @@ MIDDLE_LOOP_CONSTANTS = (
 )  # fmt: skip
 
 
-@njit(MIDDLE_LOOP_SIGNATURE, **_OPTIONS)
+@_kernel(MIDDLE_LOOP_SIGNATURE)
 def middle_loop_kernel(
     p_d, p_d_dot, s_d, u, velocity, airspeed, phi_hat, theta_hat, state, gains, c, targets, pwm
 ):  # fmt: skip
@@ -213,7 +239,7 @@ def _velocity_frame(vx, vy, vz, R, i):
     return speed
 
 
-@njit(nt.int64(_F2, _O3, _O1), **_OPTIONS)
+@_kernel(nt.int64(_F2, _O3, _O1))
 def velocity_frames_kernel(velocity, R, speed):
     """:func:`testbed.so_m.velocity_frames` of (n, 3) velocities into R (n, 3, 3), and their
     norms (``row_norms``) into ``speed`` (n,); returns 0, or 1 for a wrong shape."""
@@ -270,7 +296,7 @@ BANK_SIGNATURE = nt.int64(
 )  # fmt: skip
 
 
-@njit(BANK_SIGNATURE, **_OPTIONS)
+@_kernel(BANK_SIGNATURE)
 def bank_update_kernel(rows, q_g, q_g_dot, dt, T_nom, a_nom, tau, seen, v, Rb, bq, bqd, bR, bqdd,
                        bRd, bRdd, R):  # fmt: skip
     """:meth:`testbed.leaders.estimator.LeaderEstimatorBank.update` (``R``: (k, 3, 3) scratch
@@ -309,7 +335,7 @@ LEADER_SIGNATURE = nt.int64(
 )  # fmt: skip
 
 
-@njit(LEADER_SIGNATURE, **_OPTIONS)
+@_kernel(LEADER_SIGNATURE)
 def leader_kernel(t_send, pos, vel, leader_t, t, physics_hz, extrapolate, stale_after, T_nom,
                   a_nom, tau, seen, v, Rb, bq, bqd, bR, bqdd, bRd, bRdd, snap_age, age, vectors,
                   frames, R):  # fmt: skip
@@ -368,7 +394,7 @@ SNAPSHOT_SIGNATURE = nt.int64(
 )  # fmt: skip
 
 
-@njit(SNAPSHOT_SIGNATURE, **_OPTIONS)
+@_kernel(SNAPSHOT_SIGNATURE)
 def snapshot_kernel(t_send, position, velocity, euler, t_receive, receivers, senders, t_now,
                     extrapolate, max_age_s, vectors, scalars, valid):  # fmt: skip
     """:meth:`testbed.environment.network.receiver.NeighbourTable.snapshot`: returns the number
@@ -412,7 +438,7 @@ def snapshot_kernel(t_send, position, velocity, euler, t_receive, receivers, sen
 # -- the GNSS/INS estimate (testbed.environment.sensing.StateSource._ins) ---------------------
 
 
-@njit(nt.int64(_F2, _F2, nt.float64, _F1, _B1, _F2, _F2, _O2, _O2), **_OPTIONS)
+@_kernel(nt.int64(_F2, _F2, nt.float64, _F1, _B1, _F2, _F2, _O2, _O2))
 def ins_kernel(pos, vel, t, t_fix, valid, err_pos, err_vel, est_pos, est_vel):
     """The INS estimate of ``StateSource.at``: where a node has a fix, its truth plus the fix's
     error (the position error grown by the velocity error times the fix's age); elsewhere the
@@ -435,7 +461,7 @@ def ins_kernel(pos, vel, t, t_fix, valid, err_pos, err_vel, est_pos, est_vel):
     return 0
 
 
-@njit(nt.int64(_O1, _I1, _F1), **_OPTIONS)
+@_kernel(nt.int64(_O1, _I1, _F1))
 def scatter_max_kernel(out, index, values):
     """``np.maximum.at(out, index, values)``: returns 0, or 1 for an index out of range."""
     n = out.shape[0]
@@ -449,7 +475,7 @@ def scatter_max_kernel(out, index, values):
     return 0
 
 
-@njit(nt.int64(_F2, _F2, _O1), **_OPTIONS)
+@_kernel(nt.int64(_F2, _F2, _O1))
 def difference_norms_kernel(a, b, out):
     """``row_norms(a - b)`` of (n, 3) arrays into ``out`` (n,); returns 0, or 1 for a wrong
     shape."""
@@ -491,7 +517,7 @@ TURBULENCE_SIGNATURE = nt.int64(
 )  # fmt: skip
 
 
-@njit(TURBULENCE_SIGNATURE, **_OPTIONS)
+@_kernel(TURBULENCE_SIGNATURE)
 def turbulence_kernel(p, wind_n, wind_e, t, field_u, field_v, field_w, sizes, spacings, out):
     """``CoherentTurbulenceField.components``: the (u, v, w) gust components at k positions
     (the field frozen in the mean wind: each point's x - W t, bilinear on the periodic grids).
@@ -530,7 +556,7 @@ GPS_SIGNATURE = nt.int64(
 )  # fmt: skip
 
 
-@njit(GPS_SIGNATURE, **_OPTIONS)
+@_kernel(GPS_SIGNATURE)
 def gps_fix_kernel(z, w, z_common, phi, drive, w_ind, w_com, gm_sigma, white_sigma, vel_sigma,
                    pos, vel, fix_pos, fix_vel):  # fmt: skip
     """One epoch of ``GpsReceiver._step_epoch`` (the agents' part) and the fix ``measure``
@@ -551,3 +577,31 @@ def gps_fix_kernel(z, w, z_common, phi, drive, w_ind, w_com, gm_sigma, white_sig
             fix_pos[i, c] = pos[i, c] + pos_err if pos_err != 0.0 else pos[i, c]
             fix_vel[i, c] = vel[i, c] + vel_err if vel_err != 0.0 else vel[i, c]
     return 0
+
+
+for _name in _KERNELS:  # only the declarations stay: the dispatchers come on first access
+    del globals()[_name]
+
+
+def __getattr__(name: str) -> Any:
+    """The kernel ``name`` (a numba dispatcher of its one signature): loaded from numba's cache
+    or compiled on the first access, then a module attribute like any other (PEP 562: Python
+    calls this only for a name the module does not have). AttributeError for anything else."""
+    if name not in _KERNELS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    with _LOADING:
+        dispatcher = globals().get(name)
+        if dispatcher is None:
+            func, signature = _KERNELS[name]
+            dispatcher = njit(signature, **_OPTIONS)(func)
+            globals()[name] = dispatcher
+    return dispatcher
+
+
+def loaded_kernels() -> set[str]:
+    """The names of the kernels this process has loaded (or compiled) so far."""
+    return {name for name in _KERNELS if name in globals()}
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_KERNELS))

@@ -15,7 +15,6 @@ velocity_frames_kernel`, the same bits) unless ``TESTBED_KERNELS=numpy``
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from testbed.arrays import KERNELS, clamp, row_norms
@@ -62,6 +61,8 @@ def _expm_taylor(W: Array) -> Array:
 
 def expm_reference(W: Array) -> Array:
     """scipy's general matrix exponential (the independent reference used by the tests)."""
+    import scipy.linalg  # here: the run path and the command line need no scipy for this
+
     return scipy.linalg.expm(W)
 
 

@@ -16,6 +16,9 @@ from testbed.plants import jsbsim_aircraft as ja
 
 HEAVY = ("jsbsim", "rerun", "pandas", "dask")
 """What ``testbed --help`` and ``testbed validate`` must not import (issue 17)."""
+NOT_TO_VALIDATE = ("numba", "llvmlite", "scipy", "pyarrow", "matplotlib")
+"""Nor does ``testbed validate`` need these, which cost it 0.5-1 s of start-up when they came in
+with the graph check (scipy.sparse), SO(m)'s test reference (scipy.linalg) or the kernels."""
 
 
 def _modules_after(args: list[str], env: dict[str, str] | None = None) -> tuple[set[str], str]:
@@ -57,6 +60,7 @@ def test_validate_imports_neither_jsbsim_rerun_pandas_nor_dask(tmp_path):
     (tmp_path / "home").mkdir()
     modules, err = _modules_after(["validate", "paper_2019_rectangle"], env)
     assert not modules & set(HEAVY), modules & set(HEAVY)
+    assert not modules & set(NOT_TO_VALIDATE), modules & set(NOT_TO_VALIDATE)
     assert "error" not in err
     assert not (tmp_path / "cache").exists() and not any((tmp_path / "home").iterdir())
 
@@ -146,3 +150,21 @@ def test_model_copies_are_bounded_and_removed_at_exit(tmp_path):
                           check=False, timeout=300)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]  # the oldest went as new ones came
     assert list(tmp_path.glob("testbed-model-*")) == []  # and the rest at exit
+
+
+def test_the_bench_start_up_rows_report_each_command_s_own_cpu_time(monkeypatch):
+    """``cpu_s`` is each process's own user + system time, not the wall time nor a running total:
+    on stand-in commands, one that sleeps (wall, no CPU) and one that spins for 0.3 s of CPU."""
+    from testbed import bench
+
+    spin = "import time\nwhile time.process_time() < 0.3:\n    pass\n"
+    fake = {name: [sys.executable, "-c", spin] for name in bench.STARTUP}
+    fake["run_1s"] = [sys.executable, "-c", "import time; time.sleep(0.4)"]
+    monkeypatch.setattr(bench, "startup_commands", lambda folder: fake)
+    rows = {r["startup"]: r for r in bench.run_startup(repeats=2, out=lambda *a: None)}
+    sleeper, spinner = rows["run_1s"], rows["python_c_jsbsim"]
+    assert all(len(r["samples_cpu_s"]) == 2 for r in rows.values())
+    assert all(s >= 0.3 for r in rows.values() if r is not sleeper for s in r["samples_cpu_s"])
+    assert sleeper["wall_s"] >= 0.4 and max(sleeper["samples_cpu_s"]) < 0.3  # its own, no more
+    assert all(c <= w for c, w in zip(spinner["samples_cpu_s"], spinner["samples_s"], strict=True))
+    assert sleeper["cpu_over_python_c"] < 1 and sleeper["over_python_c"] > 0

@@ -4,14 +4,18 @@ Agents are numbered 0..n-1 in the order given; ``ids`` keeps their names for mes
 must be undirected (each edge is stored once and used in both directions), connected, free of
 self-loops, and every edge weight beta_ij = beta_ji must be positive (per axis when beta is a
 diagonal matrix, Sec. VI).
+
+Pure numpy and Python: the connectivity check is a breadth-first search and the edge sums of the
+law are :class:`EdgeSum` (``np.add.at``), so building a scenario's graph (``testbed validate``,
+every run) imports no scipy (whose ``scipy.sparse`` costs 0.2-0.5 s of start-up here).
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 
@@ -25,6 +29,33 @@ class GraphError(ValueError):
 
 
 @dataclass(frozen=True)
+class EdgeSum:
+    """The (n, 2E) matrix summing directed-edge terms into their receiver: ``gather @ x`` of an
+    (2E,) or (2E, k) array is the (n,) or (n, k) array whose row i is the sum of the rows e of
+    ``x`` with ``receiver[e] == i`` (zero for an agent without edges), accumulated from zero in
+    edge order. That is the order, and so the bits, of the product by the scipy CSR matrix with
+    ones at (receiver[e], e) that it replaces (scipy adds ``1.0 * x[e]`` row by row in column
+    order; ``1.0 * x`` is ``x`` exactly), and of the law's compiled kernel (:mod:`.law_kernel`).
+    """
+
+    receiver: NDArray[np.int64]
+    n: int
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(n agents, 2E directed edges)."""
+        return (self.n, len(self.receiver))
+
+    def __matmul__(self, x: NDArray) -> NDArray[np.float64]:
+        x = np.asarray(x)
+        if x.ndim not in (1, 2) or x.shape[0] != len(self.receiver):
+            raise ValueError(f"EdgeSum of shape {self.shape} @ an array of shape {x.shape}")
+        out = np.zeros((self.n, *x.shape[1:]), dtype=np.result_type(x.dtype, np.float64))
+        np.add.at(out, self.receiver, x)  # unbuffered, in index order
+        return out
+
+
+@dataclass(frozen=True)
 class Graph:
     """An undirected, connected graph with per-edge diagonal weights.
 
@@ -35,7 +66,7 @@ class Graph:
     Derived (directed form used by the vectorised law, 2E rows: each edge in both directions):
         receiver, neighbour: (2E,) int arrays, row e means "agent receiver[e] uses neighbour[e]".
         beta_directed: (2E, m).
-        gather: sparse (n, 2E) matrix summing directed-edge terms into their receiver.
+        gather: the (n, 2E) :class:`EdgeSum` summing directed-edge terms into their receiver.
     """
 
     ids: tuple[str, ...]
@@ -44,7 +75,7 @@ class Graph:
     receiver: NDArray[np.int64] = field(init=False, repr=False)
     neighbour: NDArray[np.int64] = field(init=False, repr=False)
     beta_directed: NDArray[np.float64] = field(init=False, repr=False)
-    gather: sp.csr_matrix = field(init=False, repr=False)
+    gather: EdgeSum = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n = len(self.ids)
@@ -53,10 +84,7 @@ class Graph:
         neighbour = np.concatenate([e[:, 1], e[:, 0]])
         beta = np.asarray(self.beta, dtype=float)
         beta_directed = np.concatenate([beta, beta])
-        gather = sp.csr_matrix(
-            (np.ones(len(receiver)), (receiver, np.arange(len(receiver)))),
-            shape=(n, len(receiver)),
-        )
+        gather = EdgeSum(receiver, n)
         object.__setattr__(self, "edges", e)
         object.__setattr__(self, "receiver", receiver)
         object.__setattr__(self, "neighbour", neighbour)
@@ -139,10 +167,24 @@ def build_graph(
 
 
 def connected_components(n: int, pairs: list[tuple[int, int]]) -> list[list[int]]:
-    """Connected components of an undirected graph on 0..n-1, each sorted."""
-    if not pairs:
-        return [[i] for i in range(n)]
-    rows, cols = zip(*pairs, strict=True)
-    adjacency = sp.coo_matrix((np.ones(len(pairs)), (rows, cols)), shape=(n, n))
-    count, labels = sp.csgraph.connected_components(adjacency, directed=False)
-    return [sorted(np.flatnonzero(labels == c).tolist()) for c in range(count)]
+    """Connected components of an undirected graph on 0..n-1, each sorted, in the order of
+    their smallest agent (a breadth-first search from each agent not yet reached)."""
+    adjacency: list[list[int]] = [[] for _ in range(n)]
+    for i, j in pairs:
+        adjacency[i].append(j)
+        adjacency[j].append(i)
+    part_of = [-1] * n
+    parts: list[list[int]] = []
+    for start in range(n):
+        if part_of[start] >= 0:
+            continue
+        part_of[start] = len(parts)
+        members, queue = [start], deque([start])
+        while queue:
+            for j in adjacency[queue.popleft()]:
+                if part_of[j] < 0:
+                    part_of[j] = len(parts)
+                    members.append(j)
+                    queue.append(j)
+        parts.append(sorted(members))
+    return parts
