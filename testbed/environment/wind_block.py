@@ -10,6 +10,11 @@ JSBSim's own Dryden turbulence (``model: dryden``) is configured once per aircra
 with its own seed and runs inside the FDM; the block then only reads it back for the record.
 Between firings the wind is held, like every block output.
 
+The arithmetic of a step (the gusts added to the field's sample, ft/s for the FDMs, the
+recorded columns) is one compiled call (:mod:`testbed.environment.wind_kernel`, the same bits
+as the numpy code kept as the reference) unless ``kernels="numpy"``; what it costs is the 18
+property writes, the field's sample and the dispatch (benchmarks/plant_cost.py).
+
 Frames: NED (E), m/s; JSBSim takes ft/s. ``columns.wind`` gets the total wind at each follower
 (``wind_n_mps``, ``wind_e_mps``, ``wind_d_mps``). The FDMs' wind properties are written through
 the handle ``fleet.properties`` (the aircraft the assembly hands over), not the bus.
@@ -17,10 +22,13 @@ the handle ``fleet.properties`` (the aircraft the assembly hands over), not the 
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import NDArray
 
 from testbed import bus as keys
+from testbed.arrays import use_kernels
 from testbed.environment.turbulence import TURB_NED, CoherentTurbulenceField
 from testbed.environment.wind import WindModel
 from testbed.sim import Bus
@@ -48,7 +56,11 @@ class WindBlock:
         field: CoherentTurbulenceField | None,
         dryden: bool,
         period_ticks: int,
+        kernels: str | None = None,
     ) -> None:
+        """``kernels``: ``"kernel"`` or ``"numpy"`` (None: :data:`testbed.arrays.KERNELS`), how
+        a step computes the values it writes and records (the same bits either way; with
+        ``dryden`` the numpy code always)."""
         self.aircraft = aircraft
         self.n = n_followers
         self.model = model
@@ -62,17 +74,47 @@ class WindBlock:
         self._turb_nodes = [[pm.get_node(p, False) for p in TURB_NED] for pm in managers]
         self._last_tick = -1
         self._columns: dict[str, Array] = {}
+        self._key = keys.columns(self.name)
+        self._kernel: Callable | None = None
+        if use_kernels(kernels) and not dryden:  # loaded (or compiled) now, not in a period
+            from testbed.environment.wind_kernel import wind_kernel  # numba: imported here
+
+            self._kernel = wind_kernel
+        self._calm = np.zeros(3)  # gust_at(t) without gusts
+        self._calm.flags.writeable = False
+        self._no_sample = np.empty((0, 3))
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
-        st = bus[keys.AIRCRAFT]
-        pos = st.position_m
+        pos = bus[keys.AIRCRAFT].position_m
         k = len(pos)
         model = self.model
         # JSBSim takes the steady wind and the gusts apart (it adds them itself). Without shear
         # the steady wind is the same for every aircraft (``steady_at`` scales it by exactly 1):
         # then it stays one (3,) row, as the gusts do without a turbulence field.
         steady = model.steady_ned if model.shear is None else model.steady_at(-pos[:, 2])
-        gust = model.gust_at(t)
+        gust = model.gust_at(t) if model.gusts else self._calm
+        if self._kernel is not None:
+            # the numpy code below in one compiled call (wind_kernel), the field's sample aside
+            sample = self._no_sample if self.field is None else self.field.sample(pos, t)
+            fps, columns = np.empty((k, 6)), np.empty((3, self.n))
+            two_d = steady if steady.ndim == 2 else steady[None]
+            if self._kernel(two_d, gust, sample, fps, columns) == 0:
+                if tick != self._last_tick:
+                    for setter, value in zip(self._setters, fps.ravel().tolist(), strict=True):
+                        setter(value)
+                    self._last_tick = tick
+            else:  # shapes the kernel does not take: the reference says what is wrong
+                columns = self._step_numpy(tick, steady, gust, pos, t)
+        else:
+            columns = self._step_numpy(tick, steady, gust, pos, t)
+        extra = bus[self._key] = self._columns
+        extra["wind_n_mps"], extra["wind_e_mps"], extra["wind_d_mps"] = columns
+        return None
+
+    def _step_numpy(self, tick: int, steady: Array, gust: Array, pos: Array, t: float) -> Array:
+        """The reference of :meth:`step` (and its code with ``dryden``): writes the FDMs at a
+        new tick, returns the (3, n) columns."""
+        k = len(pos)
         if self.field is not None:
             gust = gust + self.field.sample(pos, t)
         if tick != self._last_tick:
@@ -93,7 +135,4 @@ class WindBlock:
             turb = np.array([[node.get_double_value() * FT for node in nodes]
                              for nodes in self._turb_nodes])  # fmt: skip
             total = total + turb
-        n = self.n
-        extra = bus[keys.columns(self.name)] = self._columns
-        extra["wind_n_mps"], extra["wind_e_mps"], extra["wind_d_mps"] = total[:n].T.copy()
-        return None
+        return total[: self.n].T.copy()

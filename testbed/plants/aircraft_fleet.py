@@ -15,13 +15,14 @@ aircraft whose FDM ended the run.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from testbed import bus as keys
+from testbed.arrays import use_kernels
 from testbed.plants.jsbsim_aircraft import JSBSimAircraft
 from testbed.sim import Bus, Report
 from testbed.units import FT
@@ -57,7 +58,10 @@ class AircraftFleet:
 
     Publishing reads the 17 state properties of every aircraft through one flat list of bound
     getters and converts them with array operations (the same arithmetic, in the same order, as
-    :meth:`JSBSimAircraft.state`, so the states are bit-identical to it).
+    :meth:`JSBSimAircraft.state`, so the states are bit-identical to it), in one compiled call
+    (:mod:`testbed.plants.fleet_kernel`) unless ``kernels="numpy"``: some forty numpy calls on
+    (n, 3) arrays cost about 100 us a publish for three aircraft, the kernel about 10 us on top
+    of the 51 property reads (benchmarks/plant_cost.py).
     """
 
     inputs = ()
@@ -69,10 +73,13 @@ class AircraftFleet:
         aircraft: list[JSBSimAircraft],
         ids: Sequence[str] | None = None,
         pwm_properties: Sequence[str] = (),
+        kernels: str | None = None,
     ) -> None:
         """``ids``: a name per aircraft for the report (default ``aircraft k``);
         ``pwm_properties``: the (engage, roll, pitch, throttle PWM) properties of an autopilot
-        system flying inside the FDMs, which ``rc.pwm`` is written to (empty: none)."""
+        system flying inside the FDMs, which ``rc.pwm`` is written to (empty: none);
+        ``kernels``: ``"kernel"`` or ``"numpy"`` (None: :data:`testbed.arrays.KERNELS`), how
+        :meth:`publish` converts the states (the same bits either way)."""
         self.aircraft = aircraft
         self.ids = list(ids) if ids is not None else [f"aircraft {k}" for k in range(len(aircraft))]
         self.failed: tuple[int, str] | None = None
@@ -94,11 +101,29 @@ class AircraftFleet:
         self._m = np.array([r[0] for r in radii])
         self._n = np.array([r[1] for r in radii])
         self._cos_lat0 = np.array([math.cos(math.radians(o.lat_deg)) for o in origins])
+        # the same per aircraft, as rows, for the publish kernel
+        self._origin = np.array([self._lat0, self._lon0, self._alt0, self._m, self._n,
+                                 self._cos_lat0]).reshape(6, len(aircraft))  # fmt: skip
+        self._kernel: Callable | None = None
+        if use_kernels(kernels):  # loaded (or compiled, once) now: not inside the first period
+            from testbed.plants.fleet_kernel import publish_kernel  # numba: imported here
+
+            self._kernel = publish_kernel
         self.frozen = np.zeros(len(aircraft), dtype=bool)  # lost aircraft: no longer flown
         self._step_live()
 
     def publish(self, t: float, bus: Bus) -> str | None:
         raw = np.array([g() for g in self._getters]).reshape(len(self.aircraft), -1)
+        if self._kernel is not None:
+            # the numpy code below in one compiled call (fleet_kernel.publish_kernel), with the
+            # same arrays: euler, rates, alpha and beta are views of raw, the others new
+            k = len(raw)
+            position, velocity, airspeed = np.empty((k, 3)), np.empty((k, 3)), np.empty(k)
+            every = self._kernel(raw, self._origin, self.frozen, position, velocity, airspeed)
+            if every >= 0:
+                bus[keys.AIRCRAFT] = FleetState(position, velocity, raw[:, 6:9], raw[:, 9:12],
+                                                airspeed, raw[:, 13], raw[:, 14])  # fmt: skip
+                return None if every else self._check()
         position = np.empty((len(raw), 3))
         position[:, 0] = np.radians(raw[:, 0] - self._lat0) * self._m
         position[:, 1] = np.radians(raw[:, 1] - self._lon0) * self._n * self._cos_lat0
