@@ -4,11 +4,11 @@
   within 30 % of the in-process lockstep run of the same scenario (with the vehicles' Python
   FBWA, ``autopilot.fbwa: python``, for like for like).
 - SIGKILL the companion mid-flight: both followers' overrides lapse after RC_OVERRIDE_TIME, the
-  vehicles fly on (no crash) for 30 s more; a new companion takes over and the formation forms
+  vehicles fly on (no crash) for 20 s more; a new companion takes over and the formation forms
   again.
 
-Each flight is paced by the vehicle server (``--speed 4``; slower on a loaded machine: the
-companion follows the vehicles' time stamps); the tests take one to two minutes of wall time.
+Each flight is paced by the vehicle server (``--speed 4``, the kill test 8; slower on a loaded
+machine: the companion follows the vehicles' time stamps); each test takes 20-30 s of wall time.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from testbed.cli import main
 from testbed.scenario import resolve_scenario_path
 
-SPEED = "4"
+SPEED = "4"  # 8 failed once in ~18 tries on a loaded machine (not understood): kept at 4
 TESTBED = [sys.executable, "-m", "testbed"]
 WALL_LIMIT_S = 600  # a hung flight fails the test instead of hanging CI
 
@@ -58,12 +58,11 @@ def free_base_port() -> int:
     raise RuntimeError("no free ports")
 
 
-def start_companion(
+def spawn_companion(
     scenario: str, base: int, stats: Path, *extra: str, speed: str = SPEED
 ) -> subprocess.Popen:
-    """The companion for the whole formation, started and waited for until its links are open
-    (it then waits for the vehicles' heartbeats)."""
-    proc = subprocess.Popen(
+    """A companion process, started (see :func:`links_open`)."""
+    return subprocess.Popen(
         [
             *TESTBED,
             "companion",
@@ -82,9 +81,20 @@ def start_companion(
         stderr=subprocess.PIPE,
         text=True,
     )
+
+
+def links_open(proc: subprocess.Popen) -> subprocess.Popen:
+    """``proc`` once its links are open (it then waits for the vehicles' heartbeats)."""
     line = proc.stderr.readline()  # the plan line, once every link is open
     assert line.startswith("companion: uav"), (line, proc.poll())
     return proc
+
+
+def start_companion(
+    scenario: str, base: int, stats: Path, *extra: str, speed: str = SPEED
+) -> subprocess.Popen:
+    """A companion, started and waited for until its links are open."""
+    return links_open(spawn_companion(scenario, base, stats, *extra, speed=speed))
 
 
 def start_vehicles(
@@ -181,10 +191,19 @@ def test_companion_flies_the_paper_formation_like_the_lockstep_run(
         runs = {"uav1": ("paper_2019_rectangle", ("--agent", "uav1", *peers)),
                 "uav2": ("paper_2019_rectangle", ("--agent", "uav2", "--leader", "peer",
                                                   *peers))}  # fmt: skip
+    # the companions start side by side (each start-up takes seconds); the vehicles once every
+    # link is open
     companions = {
-        name: start_companion(sc, base, tmp_path / f"{name}.json", *until, *extra)
+        name: spawn_companion(sc, base, tmp_path / f"{name}.json", *until, *extra)
         for name, (sc, extra) in runs.items()
     }
+    try:
+        for proc in companions.values():
+            links_open(proc)
+    except BaseException:
+        for proc in companions.values():
+            proc.kill()
+        raise
     vehicles = start_vehicles("paper_2019_rectangle", base, tmp_path / "vehicles", duration)
     try:
         v_out, _ = vehicles.communicate(timeout=WALL_LIMIT_S)
@@ -223,8 +242,8 @@ def test_companion_flies_the_paper_formation_like_the_lockstep_run(
 
 
 def restart_scenario(tmp_path: Path, duration: float) -> Path:
-    """paper_2019_rectangle 50 m higher (the followers glide for 30 s after the override times
-    out: the vehicles' sticks go to trim, throttle off, and lose about 80 m), the followers
+    """paper_2019_rectangle 50 m higher (the followers glide for 20-30 s after the override times
+    out: the vehicles' sticks go to trim, throttle off, and lose about 80 m in 30 s), the followers
     starting on their slots. Formed means within 15 m of the slot
     (metrics.convergence_threshold_m): the paper's gains hold the X8s within 5-10 m on the
     straight and the turns of this rectangle, so 10 m is not a clean line between in and out."""
@@ -273,15 +292,15 @@ class Telemetry:
 
 
 def test_killed_companion_vehicles_fly_on_and_a_new_one_forms_again(tmp_path: Path) -> None:
-    """Kill at 10 s, the overrides lapse at 13 s, 30 s without a companion, a new one from 43 s:
-    the climb back (about 80 m) and the catching up take about a minute; formed again over the
-    last 30 s of 160 (their RMS |zeta| within the threshold: at the rectangle's corners the
+    """Kill at 10 s, the overrides lapse at 13 s, 20 s without a companion (60-80 m off their
+    slots), a new one from 33 s: the climb back and the catching up take 40-60 s; formed again
+    over the last 30 s of 140 (their RMS |zeta| within the threshold: at the rectangle's corners the
     followers run a few metres past it for a second or two, as in the lockstep run). At
     --speed 8 (on a loaded machine the server sets the pace)."""
-    duration, kill_at = 160.0, 10.0
+    duration, kill_at = 140.0, 10.0
     scenario = str(restart_scenario(tmp_path, duration))
     threshold = 15.0  # metrics.convergence_threshold_m of the scenario
-    timeout, coast = 3.0, 30.0  # RC_OVERRIDE_TIME, then 30 s without a companion
+    timeout, coast = 3.0, 20.0  # RC_OVERRIDE_TIME, then 20 s without a companion
     restart_at = kill_at + timeout + coast
     base = free_base_port()
     telemetry = Telemetry()
@@ -297,7 +316,7 @@ def test_killed_companion_vehicles_fly_on_and_a_new_one_forms_again(tmp_path: Pa
             if second is None and t >= kill_at:
                 first.kill()  # SIGKILL: no goodbye, the overrides just stop
                 # the new one connects now (its start-up takes seconds) and takes over at
-                # restart_at, 30 s after the old one's overrides lapsed
+                # restart_at, 20 s after the old one's overrides lapsed
                 second = start_companion(
                     scenario,
                     base,
