@@ -7,9 +7,11 @@ Each shipped scenario (``scenarios/*.yaml`` and ``scenarios/regression/*.yaml``)
 searched (:func:`testbed.plants.jsbsim_aircraft.cached_trim`, about 0.8 s each); the file then
 holds every trim under its key and the JSBSim version. A run then looks its trims up instead of
 searching; a key the file lacks (another speed, altitude, origin, model or JSBSim) is searched
-as before. Rerun this after changing a model, the FBWA system, a shipped scenario's initial
-state or JSBSim: tests/test_trim_table.py fails when a shipped scenario's trim is missing or an
-entry is not what a search returns.
+as before. The file also records what else a trim's bits depend on (the JSBSim, scipy and numpy
+versions and a digest of the search's code: ``trim_search_stamp``); a file with another stamp is
+not used. Rerun this after changing a model, the FBWA system, a shipped scenario's initial
+state, the trim search or those libraries: tests/test_trim_table.py fails when the file's stamp
+is not this installation's, or its entries are not what the shipped scenarios' searches return.
 
 ``--check`` writes nothing: it says which trims the shipped scenarios ask for are missing from
 the file and whether every entry equals a fresh search, bit for bit (exit 1 when not).
@@ -57,7 +59,7 @@ def table_json(trims: dict[tuple, ja.Trim]) -> dict:
         {"key": dict(zip(ja.TRIM_KEY_FIELDS, key, strict=True)), "trim": asdict(trim)}
         for key, trim in sorted(trims.items())
     ]
-    return {"jsbsim": ja._jsbsim_version(), "trims": entries}
+    return {**ja.trim_search_stamp(), "trims": entries}
 
 
 def main() -> int:

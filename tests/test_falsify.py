@@ -167,15 +167,15 @@ def test_a_spec_that_holds_everywhere_is_not_falsified_and_reports_its_smallest_
     assert len(_rows(out)) == 5
 
 
-# the search killed (SIGKILL) right after it asked its 3rd point: two runs finished, the
-# third asked (in search.jsonl) but never started
+# the search killed (SIGKILL) right after it asked its 4th point: three runs finished, the
+# fourth asked (in search.jsonl) but never started
 _KILL_AFTER_ASKS = """
 import os, signal, sys
 from testbed.batch import falsify
 append = falsify.Ledger.append
 def killing(self, record):
     append(self, record)
-    if len(self.records) == 3:
+    if len(self.records) == 4:
         os.kill(os.getpid(), signal.SIGKILL)
 falsify.Ledger.append = killing
 from testbed.cli import main
@@ -186,24 +186,24 @@ sys.exit(main(sys.argv[1:]))
 def test_a_killed_search_resumes_without_repeating_finished_evaluations(files, tmp_path):
     scenario, space = files
     args = ["falsify", str(scenario), "--space", str(space), "--spec", BREAKABLE,
-            "--budget", "4", "--workers", "1"]  # fmt: skip
+            "--budget", "6", "--workers", "1"]  # fmt: skip
     out = tmp_path / "out"
     killed = subprocess.run([sys.executable, "-c", _KILL_AFTER_ASKS, *args, "--out", str(out)],
                             capture_output=True, text=True, timeout=600)  # fmt: skip
     assert killed.returncode == -signal.SIGKILL, killed.stderr
     finished = sorted((out / "runs").glob("*/summary.json"))
-    assert len(finished) == 2
+    assert len(finished) == 3
     stamps = {p: (p.stat().st_ino, p.stat().st_mtime_ns) for p in finished}
 
     resumed = subprocess.run([*TESTBED, *args, "--out", str(out)], capture_output=True,
                              text=True, timeout=600)  # fmt: skip
     assert resumed.returncode in (0, 1), resumed.stderr
-    assert "2 evaluation(s) now, 2 from before" in resumed.stdout
+    assert "3 evaluation(s) now, 3 from before" in resumed.stdout
     for p, stamp in stamps.items():  # the finished runs were not run again
         assert (p.stat().st_ino, p.stat().st_mtime_ns) == stamp
     rows = _rows(out)
-    assert [r["search.eval"] for r in rows] == list(range(4))
-    assert len({r["run_id"] for r in rows}) == 4
+    assert [r["search.eval"] for r in rows] == list(range(6))
+    assert len({r["run_id"] for r in rows}) == 6
 
     # one worker: the resumed search asked what an uninterrupted one asks, in the same order
     whole = tmp_path / "whole"

@@ -5,7 +5,8 @@ Bugs caught: a table written with rounded floats or with trims filed under the w
 would start from another trim than a search gives: the entries are compared with fresh searches
 bit for bit); a key built differently on reading than on writing (every lookup misses: the
 shipped scenarios are assembled with the search disabled); a lookup that ignores the model
-digest or the JSBSim version (an edited model or another JSBSim would start from a stale trim);
+digest or the stamp (an edited model, another JSBSim, scipy or numpy, or an edited search would
+start from a stale trim);
 a shipped scenario edited or added without the table rewritten (when one fails, run
 ``python scripts/make_trim_table.py``).
 """
@@ -43,9 +44,12 @@ def no_search(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(ja.JSBSimAircraft, "trim", search)
 
 
-def test_the_table_is_for_the_installed_jsbsim():
+def test_the_table_is_for_this_installation():
+    """Written under the installed JSBSim, scipy and numpy and the search's current code."""
     data = json.loads((ja.aircraft_root() / ja.TRIM_TABLE_FILE).read_text())
-    assert data["jsbsim"] == ja._jsbsim_version(), "JSBSim changed: run make_trim_table.py"
+    stamp = ja.trim_search_stamp()
+    assert stamp["search"] is not None
+    assert {k: data[k] for k in stamp} == stamp, "run python scripts/make_trim_table.py"
     assert len(ja.read_trim_table(ja.aircraft_root() / ja.TRIM_TABLE_FILE)) == len(data["trims"])
 
 
@@ -60,26 +64,19 @@ def test_every_shipped_scenario_starts_without_a_search(path: Path, no_search) -
         pytest.fail(f"{path.name}: {exc} (not in aircraft/trims.json: run make_trim_table.py)")
 
 
-def test_the_default_scenarios_entries_equal_fresh_searches(monkeypatch) -> None:
-    """The paper scenario's three trims (leader at 400 m, followers at 390 and 410 m above sea
-    level), looked up in the table, and the same three searched afresh: equal bit for bit."""
-    built = load_and_build("paper_2019_rectangle", duration_s=1.0)
+def test_every_entry_is_what_the_shipped_scenarios_searches_return(monkeypatch) -> None:
+    """Every shipped scenario assembled with the table off (each trim searched afresh): the
+    trims searched are the table's entries, the same keys and the same bits, no more, no fewer."""
+    monkeypatch.setattr(ja, "_TABLE", {})
     monkeypatch.setattr(ja, "_TRIMS", {})
-    make_simulation(built, keep_series=False)
-    looked_up = dict(ja._TRIMS)
-    assert len(looked_up) == 3
-    table = ja.trim_table()
-    for key, trim in looked_up.items():
-        assert table[key] is trim  # it came from the table
-        _, lat, lon, alt0, speed, altitude, settle = key
-        fresh = ja.JSBSimAircraft(
-            "skywalker_x8", built.scenario.dt_s, 0, ja.Origin(lat, lon, alt0),
-            systems=fbwa_systems(built.scenario),
-        ).trim(speed, altitude, settle)  # fmt: skip
-        assert fresh == trim
+    for path in SHIPPED:
+        built = load_and_build(str(path))
+        if built.scenario.plant == "jsbsim":
+            make_simulation(built, keep_series=False)
+    assert ja._TRIMS == ja.read_trim_table(ja.aircraft_root() / ja.TRIM_TABLE_FILE)
 
 
-def test_an_entry_is_used_only_under_its_digest_and_jsbsim(tmp_path: Path, monkeypatch) -> None:
+def test_an_entry_is_used_only_under_its_digest_and_stamp(tmp_path: Path, monkeypatch) -> None:
     path = ja.aircraft_root() / ja.TRIM_TABLE_FILE
     data = json.loads(path.read_text())
     key = next(iter(ja.read_trim_table(path)))
@@ -94,14 +91,26 @@ def test_an_entry_is_used_only_under_its_digest_and_jsbsim(tmp_path: Path, monke
         entry["key"]["model_digest"] = "0" * 64  # as if the model had been edited
     (tmp_path / "digest.json").write_text(json.dumps(other))
     assert key not in ja.read_trim_table(tmp_path / "digest.json")
-    other = dict(data, jsbsim="0.0.0")
-    (tmp_path / "version.json").write_text(json.dumps(other))
-    assert ja.read_trim_table(tmp_path / "version.json") == {}
+    for field in ("jsbsim", "scipy", "numpy", "search"):
+        other = dict(data, **{field: "0.0.0"})  # another library, or an edited search
+        (tmp_path / "stamp.json").write_text(json.dumps(other))
+        assert ja.read_trim_table(tmp_path / "stamp.json") == {}, field
     (tmp_path / "broken.json").write_text('{"jsbsim": "1", "trims": [{"key": ')
     assert ja.read_trim_table(tmp_path / "broken.json") == {}
-    # an aircraft whose model digest is not the table's is searched, the table's is not
-    monkeypatch.setattr(ja, "_TABLE", ja.read_trim_table(tmp_path / "digest.json"))
+    # an aircraft of the paper scenario (its systems and step): the real table answers, a table
+    # whose entries carry other digests does not
+    built = load_and_build("paper_2019_rectangle")
     origin = ja.Origin(key[1], key[2], key[3])
-    a = ja.JSBSimAircraft("skywalker_x8", 1 / 120, 1, origin)
-    ja.cached_trim(a, key[4], key[5], key[6])
+    a = ja.JSBSimAircraft("skywalker_x8", built.scenario.dt_s, 1, origin,
+                          systems=fbwa_systems(built.scenario))  # fmt: skip
+    shipped = ja.read_trim_table(path)
+    keys = [k for k in shipped if k[0] == ja.model_digest(a)]
+    assert keys, "the paper's followers' model has entries"
+    speed, altitude, settle = keys[0][4:]
+    monkeypatch.setattr(ja, "_TABLE", shipped)
+    assert ja.cached_trim(a, speed, altitude, settle) is shipped[keys[0]]
+    assert searched == []
+    monkeypatch.setattr(ja, "_TRIMS", {})
+    monkeypatch.setattr(ja, "_TABLE", ja.read_trim_table(tmp_path / "digest.json"))
+    ja.cached_trim(a, speed, altitude, settle)
     assert len(searched) == 1

@@ -784,13 +784,44 @@ TRIM_KEY_FIELDS = (
 ``key``): the model digest, then floats (deg, deg, m, m/s, m above sea level, s)."""
 
 
+_TRIM_SEARCH_CODE = (
+    JSBSimAircraft.trim, JSBSimAircraft._trim_residual, JSBSimAircraft.warm_up,
+    JSBSimAircraft.set_state, JSBSimAircraft.command, level_pitch,
+)  # fmt: skip
+"""The code a trim search runs (its source is in :func:`trim_search_stamp`), as defined here."""
+
+
+def trim_search_stamp() -> dict[str, str | None]:
+    """What a trim's bits depend on besides its key: the installed JSBSim, scipy (the
+    least-squares search) and numpy, and the sha256 of the search's own code (the methods and
+    functions it runs, as source). A :data:`TRIM_TABLE_FILE` holds the stamp it was written
+    under; a table with another stamp is not used. ``search`` is None when the source cannot be
+    read (then no table matches)."""
+    import inspect
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        search: str | None = _digest(*(inspect.getsource(f) for f in _TRIM_SEARCH_CODE))
+    except (OSError, TypeError):
+        search = None
+    stamp: dict[str, str | None] = {"jsbsim": _jsbsim_version(), "search": search}
+    for name in ("scipy", "numpy"):
+        try:
+            stamp[name] = version(name)
+        except PackageNotFoundError:
+            stamp[name] = None
+    return stamp
+
+
 def read_trim_table(path: Path) -> dict[tuple, Trim]:
     """The entries of a :data:`TRIM_TABLE_FILE` at ``path``, keyed as :func:`cached_trim` keys
-    them; empty when the file is missing, unreadable, malformed or written under another JSBSim
-    than the one installed (its trims would then not be what a search here returns)."""
+    them; empty when the file is missing, unreadable, malformed or written under another stamp
+    than this installation's (:func:`trim_search_stamp`: another JSBSim, scipy or numpy, or an
+    edited search; its trims would then not be what a search here returns)."""
     try:
         data = json.loads(path.read_text())
-        if data["jsbsim"] != _jsbsim_version():
+        stamp = trim_search_stamp()
+        if stamp["search"] is None or any(data[k] != v for k, v in stamp.items()):
             return {}
         table = {}
         for entry in data["trims"]:
