@@ -58,6 +58,7 @@ def test_turbulence_amplitudes_cached_equal_fresh(monkeypatch: pytest.MonkeyPatc
     from testbed.environment import turbulence as tu
 
     monkeypatch.setattr(tu, "_AMPLITUDES", {})
+    monkeypatch.setattr(tu, "MAX_FIELD_BYTES", 0)  # no field kept: every call synthesises
     args = (tu.transverse_correlation, 100.0, 1.5, 64, 8.0)
     first = tu._synthesise(*args, np.random.default_rng(5))
     assert len(tu._AMPLITUDES) == 1
@@ -71,11 +72,46 @@ def test_turbulence_amplitudes_cached_equal_fresh(monkeypatch: pytest.MonkeyPatc
     assert np.allclose(other[0], 2.0 * fresh[0], rtol=1e-12)  # sigma is in the key
 
 
+def test_turbulence_fields_remembered_by_generator_state(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A field synthesised again from a generator in the same state is the one kept (not drawn
+    again), equal to a fresh synthesis, and leaves the generator where the draws leave it; a
+    generator in another state, or another intensity, is not served the kept field; the kept
+    fields stay within MAX_FIELD_BYTES."""
+    from testbed.environment import turbulence as tu
+
+    monkeypatch.setattr(tu, "_FIELDS", {})
+    args = (tu.transverse_correlation, 100.0, 1.5, 64, 8.0)
+    first_rng = np.random.default_rng(5)
+    first = tu._synthesise(*args, first_rng)
+    hit_rng = np.random.default_rng(5)
+    hit = tu._synthesise(*args, hit_rng)
+    assert hit[0] is first[0]  # the kept field, not drawn again
+    assert hit_rng.standard_normal(4).tolist() == first_rng.standard_normal(4).tolist()
+    monkeypatch.setattr(tu, "_FIELDS", {})
+    fresh = tu._synthesise(*args, np.random.default_rng(5))
+    assert np.array_equal(hit[0], fresh[0]) and hit[1] == fresh[1]
+    other_seed = tu._synthesise(*args, np.random.default_rng(6))
+    assert not np.array_equal(other_seed[0], fresh[0])
+    moved = np.random.default_rng(5)
+    moved.standard_normal()  # the same seed one draw on: another state
+    assert not np.array_equal(tu._synthesise(*args, moved)[0], fresh[0])
+    louder = tu._synthesise(tu.transverse_correlation, 100.0, 3.0, 64, 8.0,
+                            np.random.default_rng(5))  # fmt: skip
+    assert np.allclose(louder[0], 2.0 * fresh[0], rtol=1e-12)  # sigma is in the key
+    monkeypatch.setattr(tu, "MAX_FIELD_BYTES", 2 * fresh[0].nbytes)
+    for seed in range(10, 14):
+        tu._synthesise(*args, np.random.default_rng(seed))
+    assert sum(f.nbytes for f, _, _ in tu._FIELDS.values()) <= 2 * fresh[0].nbytes
+    assert len(tu._FIELDS) == 2  # the two most recent
+
+
 def test_second_run_of_a_process_equals_a_fresh_process(tmp_path: Path) -> None:
     """A worker that ran another scenario (other trims, another field) first, then the paper
-    scenario, writes the paper run a fresh ``testbed run`` process writes, byte for byte."""
+    scenario twice (the second run takes the turbulence field the first one synthesised), writes
+    the paper run a fresh ``testbed run`` process writes, byte for byte."""
     from testbed.batch.runner import Job, run_job
     from testbed.batch.sweep import RunSpec
+    from testbed.environment import turbulence as tu
 
     def job(name: str, seed: int, *overrides: str) -> Job:
         sc = "paper_2019_rectangle"
@@ -92,7 +128,10 @@ def test_second_run_of_a_process_equals_a_fresh_process(tmp_path: Path) -> None:
             "leader.path.altitude_m=130",
         )
     )
+    run_job(job("paper_first", 2))
+    kept = len(tu._FIELDS)
     run_job(job("paper", 2))
+    assert len(tu._FIELDS) == kept  # its three components were served, none synthesised
     subprocess.run(
         [sys.executable, "-m", "testbed", "run", "paper_2019_rectangle", "--seed", "2",
          "--duration", "3", "--no-rrd", "--no-tlog", "--quiet", "--out", str(tmp_path / "fresh")],

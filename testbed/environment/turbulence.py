@@ -324,6 +324,16 @@ def _amplitudes(
     return lam, clipped
 
 
+_FIELDS: dict[tuple, tuple[Array, float, dict]] = {}
+"""Fields synthesised in this process (:func:`_synthesise`), keyed by the spectrum's parameters
+and the generator's exact state before the draws, with its state after them: a batch worker
+that meets the same seed again (a sweep runs every point with the same seeds) takes the field
+instead of drawing and transforming it again (about 35 ms per component at 512^2), and leaves the
+generator where the draws would have (the field and every later draw are bit for bit a fresh
+process's)."""
+MAX_FIELD_BYTES = 128 * 2**20  # 64 components at 512^2 nodes: the seeds of a sweep's point
+
+
 def _synthesise(
     corr: Callable[[ArrayLike, float], Array],
     scale_m: float,
@@ -335,7 +345,17 @@ def _synthesise(
     """One periodic n x n Gaussian field with covariance sigma^2 corr(r, L) by circulant
     embedding: X = Re(FFT(sqrt(lambda / n^2) Z)) with lambda the FFT of the correlation sampled at
     the minimum-image distances and Z complex white noise (real and imaginary parts N(0, 1)).
-    Returns the field and the share of the spectrum clipped for being negative."""
+    Returns the field (read-only) and the share of the spectrum clipped for being negative.
+    Remembered per process (:data:`_FIELDS`)."""
+    bits = rng.bit_generator
+    key = (corr, float(scale_m), float(sigma), int(n), float(spacing_m),
+           type(bits).__name__, repr(bits.state))  # fmt: skip
+    hit = _FIELDS.get(key)
+    if hit is not None:
+        field, clipped, after = _FIELDS.pop(key)
+        _FIELDS[key] = hit  # most recently used last
+        bits.state = after
+        return field, clipped
     import scipy.fft
 
     lam, clipped = _amplitudes(corr, scale_m, sigma, n, spacing_m)
@@ -346,6 +366,11 @@ def _synthesise(
     z = scipy.fft.fft2(z, overwrite_x=True)
     field = np.ascontiguousarray(z.real)
     field.flags.writeable = False
+    held = sum(f.nbytes for f, _, _ in _FIELDS.values())
+    while _FIELDS and held + field.nbytes > MAX_FIELD_BYTES:
+        held -= _FIELDS.pop(next(iter(_FIELDS)))[0].nbytes
+    if field.nbytes <= MAX_FIELD_BYTES:
+        _FIELDS[key] = (field, clipped, bits.state)
     return field, clipped
 
 
