@@ -163,7 +163,8 @@ def test_prepared_samples_change_no_bit_of_a_lossy_run(tmp_path, monkeypatch) ->
 
     args = ["--duration", "8", "--quiet", "--no-rrd",
             "--set", "environment.network.loss=0.2", "--set", "environment.network.burst=null",
-            "--set", "environment.network.jitter_ms=40"]  # fmt: skip
+            "--set", "environment.network.jitter_ms=40",
+            "--set", "environment.network.duplicate=0.3"]  # fmt: skip
     assert main(["run", "paper_2019_rectangle", "--out", str(tmp_path / "fast"), *args]) == 0
     monkeypatch.setattr(StateCodec, "encode_fields_prepared", None)
     assert main(["run", "paper_2019_rectangle", "--out", str(tmp_path / "slow"), *args]) == 0
