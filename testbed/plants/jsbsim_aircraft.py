@@ -425,10 +425,16 @@ def _known_good() -> dict:
 
 def _jsbsim_version() -> str | None:
     """The installed JSBSim's version, without importing it (None when not installed)."""
+    return _installed_version("jsbsim")
+
+
+def _installed_version(name: str) -> str | None:
+    """The installed distribution ``name``'s version, without importing it (None when not
+    installed)."""
     from importlib.metadata import PackageNotFoundError, version
 
     try:
-        return version("jsbsim")
+        return version(name)
     except PackageNotFoundError:
         return None
 
@@ -798,19 +804,17 @@ def trim_search_stamp() -> dict[str, str | None]:
     under; a table with another stamp is not used. ``search`` is None when the source cannot be
     read (then no table matches)."""
     import inspect
-    from importlib.metadata import PackageNotFoundError, version
 
     try:
         search: str | None = _digest(*(inspect.getsource(f) for f in _TRIM_SEARCH_CODE))
     except (OSError, TypeError):
         search = None
-    stamp: dict[str, str | None] = {"jsbsim": _jsbsim_version(), "search": search}
-    for name in ("scipy", "numpy"):
-        try:
-            stamp[name] = version(name)
-        except PackageNotFoundError:
-            stamp[name] = None
-    return stamp
+    return {
+        "jsbsim": _jsbsim_version(),
+        "search": search,
+        "scipy": _installed_version("scipy"),
+        "numpy": _installed_version("numpy"),
+    }
 
 
 def read_trim_table(path: Path) -> dict[tuple, Trim]:
