@@ -13,6 +13,7 @@ import random
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -37,7 +38,7 @@ from testbed.batch.runner import (
     run_batch,
 )
 from testbed.batch.sweep import expand
-from testbed.batch.table import ResultsTable
+from testbed.batch.table import ResultsTable, read_table_file, write_results
 
 SCENARIO = "unicycle_m2"
 N = 12
@@ -95,7 +96,7 @@ def _exact(a, b) -> None:
 
 
 def _ids(out: Path) -> list[str]:
-    return pq.read_table(out / RESULTS).column("run_id").to_pylist()
+    return read_table_file(out / RESULTS).column("run_id").to_pylist()
 
 
 def _killed_batch(specs, out: str, monkeypatch, after: int, every_run: bool) -> None:
@@ -296,3 +297,41 @@ def test_a_batch_killed_at_random_instants_resumes_with_every_run_once(tmp_path)
     _same_table(out, ref)
     sessions = json.loads((out / MANIFEST).read_text())["sessions"]  # killed ones add none
     assert sessions[-1]["interrupted"] is None and sessions[-1]["workers"] == 2
+
+
+def test_a_table_read_while_a_batch_replaces_it_reads_whole(tmp_path):
+    """A reader mid-batch (``testbed batch-figures``, a resume check, a user's script) meets the
+    table being renamed over again and again: every read gets one whole table, never the old
+    file's footer with the new file's pages (``pq.read_table(path)`` opens the path twice and
+    fails about a third of the time here), and never falls back to the CSV copy."""
+    sizes = (3, 40)
+
+    def rows(n: int) -> list[dict]:
+        return [{"run_id": f"r{i:03d}", "index": i, "rms_m": 0.5 * i} for i in range(n)]
+
+    write_results(tmp_path, rows(sizes[0]))
+    stop = threading.Event()
+
+    def writer() -> None:
+        k = 0
+        while not stop.is_set():
+            k += 1
+            write_results(tmp_path, rows(sizes[k % 2]))
+
+    thread = threading.Thread(target=writer)
+    thread.start()
+    warnings: list[str] = []
+    seen: set[int] = set()
+    try:
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:
+            got = read_results(tmp_path, warnings.append)
+            n = len(got)
+            assert n in sizes and [r["run_id"] for r in got] == [f"r{i:03d}" for i in range(n)]
+            seen.add(n)
+            assert len(read_table_file(tmp_path / RESULTS)) in sizes
+    finally:
+        stop.set()
+        thread.join()
+    assert warnings == []
+    assert seen == set(sizes)  # the race was met: both tables were read

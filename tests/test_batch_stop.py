@@ -23,6 +23,7 @@ import pytest
 from testbed.batch.executors import max_workers
 from testbed.batch.runner import LOCK, MANIFEST, RESULTS, RESULTS_CSV, manifest_of, run_batch
 from testbed.batch.sweep import expand
+from testbed.batch.table import read_table_file
 from testbed.cli import main
 
 SCENARIO = "unicycle_m2"
@@ -30,7 +31,8 @@ TESTBED = [sys.executable, "-m", "testbed"]
 
 
 def _rows(out: Path) -> list[str]:
-    return sorted(pq.read_table(out / RESULTS).column("run_id").to_pylist())
+    # one descriptor: the batch renames new tables over this one while it runs
+    return sorted(read_table_file(out / RESULTS).column("run_id").to_pylist())
 
 
 def _run_dirs(out: Path) -> list[str]:

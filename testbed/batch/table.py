@@ -108,6 +108,18 @@ def _load(out_dir: Path, warn: Warn | None) -> tuple[list[dict[str, Any]], _Jour
     return list(rows.values()), journal
 
 
+def read_table_file(path: Path) -> pa.Table:
+    """The parquet file at ``path``, read through one open descriptor.
+
+    A running batch replaces its table by renaming a new file over it. ``pq.read_table(path)``
+    opens the path more than once (the footer, then the pages), so a replacement in between
+    mixes the old file's footer with the new file's pages ("Couldn't deserialize thrift").
+    One descriptor keeps reading the file it opened, whatever is renamed over the name.
+    """
+    with open(path, "rb") as f:
+        return pq.read_table(f)
+
+
 def _read_table(out_dir: Path, warn: Warn | None) -> list[dict[str, Any]]:
     path, csv_path = out_dir / RESULTS, out_dir / RESULTS_CSV
     if not path.exists() and not csv_path.exists():
@@ -115,13 +127,14 @@ def _read_table(out_dir: Path, warn: Warn | None) -> list[dict[str, Any]]:
     problem = "is missing"
     if path.exists():
         try:
-            return _table_rows(pq.read_table(path))
+            return _table_rows(read_table_file(path))
         except (OSError, ValueError, pa.ArrowException) as exc:
             problem = f"is not a readable results table ({short_line(exc)})"
     try:
         options = pacsv.ConvertOptions(column_types=dict.fromkeys(_STRING_COLUMNS, pa.string()),
                                        strings_can_be_null=True)  # fmt: skip
-        rows = _table_rows(pacsv.read_csv(csv_path, convert_options=options))
+        with open(csv_path, "rb") as f:
+            rows = _table_rows(pacsv.read_csv(f, convert_options=options))
     except (OSError, ValueError, pa.ArrowException) as exc:
         why = "is missing" if not csv_path.exists() else f"cannot replace it ({short_line(exc)})"
         raise BatchError(
