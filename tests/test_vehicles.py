@@ -1,9 +1,9 @@
 """``testbed vehicles`` as a MAVLink vehicle, seen by a pymavlink client over loopback (issue 19).
 
-One server (x8_virtual_circle: two X8 followers, 8 x real time, free ports) for the module;
-each test talks to it as a ground station would and reads everything in simulated time
-(time_boot_ms). The last test stops it with SIGTERM and reads the run directory it wrote.
-Bad inputs run their own short processes.
+One server (a high x8_virtual_circle: two X8 followers, 10 x real time, free ports) for the
+module; each test talks to it as a ground station would and reads everything in simulated time
+(time_boot_ms). The SIGTERM test and the bad inputs run their own short processes, so each test
+passes alone as in the file.
 """
 
 from __future__ import annotations
@@ -61,6 +61,66 @@ def _client(server, name: str, sysid: int = 255) -> Client:
     c = Client(host, port, sysid, target)
     assert c.recv("HEARTBEAT") is not None
     return c
+
+
+def test_sigterm_writes_the_run_directory(tmp_path):
+    """A server of its own (the shipped x8_virtual_circle: its trims are in the table, so it
+    starts quickly; first in the file, before the module's server is up to share the CPU), fed
+    a known count of each input, then stopped by SIGTERM mid-flight: exit 0 and a run
+    directory whose summary holds the live vehicles' counters, exactly as fed (not zeros of
+    fresh ones, nor another vehicle's), the time flown (at least what the vehicle told us,
+    short of --duration: stopped, not completed) and a tlog with what the vehicle sent and
+    every valid frame it received (the overrides, ignored ones too) up to the stop."""
+    from pymavlink import mavutil
+
+    from testbed.telemetry.tlog import EPOCH_UNIX_S
+
+    s = Server(tmp_path / "run", "x8_virtual_circle", 10.0, 60.0)
+    try:
+        c = _client(s, "uav1")
+        host, port, _ = s.endpoints["uav1"]
+        c.m.mav.srcSystem = 254  # not SYSID_MYGCS: ignored
+        for _ in range(4):
+            c.override(1600)
+        c.m.mav.srcSystem = 255
+        for _ in range(3):
+            c.override(1600)  # taken; then none: it lapses RC_OVERRIDE_TIME (3 s) later
+        bad = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        frame = c.m.mav.heartbeat_encode(6, 8, 0, 0, 0).pack(c.m.mav)
+        for data in (b"\x00" * 40, b"hello", frame[:-3], frame[:-1] + bytes([frame[-1] ^ 0xFF]),
+                     frame + frame[:6]):  # fmt: skip
+            bad.sendto(data, (host, port))
+        bad.close()
+        c.m.mav.heartbeat_send(6, 8, 0, 0, 0)  # the last frame above was valid: answer us again
+        c.collect([], 4.0)  # past the lapse
+        seen_s = c.t_s  # the newest vehicle time it sent us
+        c.close()
+        code, _, err = s.stop()
+    finally:
+        if s.proc.poll() is None:
+            s.proc.kill()
+            s.proc.wait()
+    assert code == 0, err
+    assert "Traceback" not in err
+    summary = json.loads((s.out_dir / "summary.json").read_text())
+    assert summary["status"] == "stopped"
+    assert seen_s >= 4.0 and seen_s <= summary["sim_time_s"] < 60.0
+    rows = {r["name"]: r for r in summary["vehicles"]["vehicles"]}
+    counters = rows["uav1"]["counters"]
+    assert counters["overrides_ignored_sysid"] == 4
+    assert counters["overrides_accepted"] == 3
+    assert counters["override_timeouts"] == 1
+    assert counters["malformed"] == 5
+    assert rows["uav2"]["counters"]["malformed"] == rows["uav2"]["counters"]["messages_in"] == 0
+    log = mavutil.mavlink_connection(str(s.out_dir / "tlog" / "uav1.tlog"))
+    kinds, overrides, last_s = set(), 0, 0.0
+    while (msg := log.recv_match()) is not None:
+        kinds.add(msg.get_type())
+        overrides += msg.get_type() == "RC_CHANNELS_OVERRIDE"
+        last_s = max(last_s, msg._timestamp - EPOCH_UNIX_S)
+    assert {"HEARTBEAT", "GLOBAL_POSITION_INT", "GPS_RAW_INT"} <= kinds
+    assert overrides == 7  # every valid frame received is logged, the ignored ones too
+    assert seen_s <= last_s <= summary["sim_time_s"] + 1e-6
 
 
 def test_heartbeat_is_an_armed_arduplane_in_fbwa(server):
@@ -174,26 +234,6 @@ def test_malformed_datagrams_are_counted_and_ignored(server):
     assert status.errors_comm == len(bad)
     assert c.recv("HEARTBEAT") is not None  # still serving
     c.close()
-
-
-def test_sigterm_writes_the_run_directory(server):
-    code, _, err = server.stop()
-    assert code == 0, err
-    assert "Traceback" not in err
-    summary = json.loads((server.out_dir / "summary.json").read_text())
-    assert summary["status"] == "stopped"
-    assert summary["sim_time_s"] > 20.0
-    rows = {r["name"]: r for r in summary["vehicles"]["vehicles"]}
-    assert rows["uav1"]["counters"]["overrides_ignored_sysid"] > 0
-    assert rows["uav1"]["counters"]["override_timeouts"] >= 1
-    assert rows["uav1"]["counters"]["malformed"] == 5
-    from pymavlink import mavutil
-
-    log = mavutil.mavlink_connection(str(server.out_dir / "tlog" / "uav1.tlog"))
-    kinds = set()
-    while (msg := log.recv_match()) is not None:
-        kinds.add(msg.get_type())
-    assert {"HEARTBEAT", "GLOBAL_POSITION_INT", "GPS_RAW_INT", "RC_CHANNELS_OVERRIDE"} <= kinds
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
