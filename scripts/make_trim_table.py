@@ -7,14 +7,19 @@ Each shipped scenario (``scenarios/*.yaml`` and ``scenarios/regression/*.yaml``)
 searched (:func:`testbed.plants.jsbsim_aircraft.cached_trim`, about 0.8 s each); the file then
 holds every trim under its key and the JSBSim version. A run then looks its trims up instead of
 searching; a key the file lacks (another speed, altitude, origin, model or JSBSim) is searched
-as before. The file also records what else a trim's bits depend on (the JSBSim, scipy and numpy
-versions and a digest of the search's code: ``trim_search_stamp``); a file with another stamp is
-not used. Rerun this after changing a model, the FBWA system, a shipped scenario's initial
-state, the trim search or those libraries: tests/test_trim_table.py fails when the file's stamp
-is not this installation's, or its entries are not what the shipped scenarios' searches return.
+as before. The file also records what else a trim's bits depend on (``trim_search_stamp``): the
+JSBSim version and a digest of the search's code, under which alone the file is used
+(``TRIM_TABLE_CONDITIONS``), and the scipy and numpy versions, recorded as information
+(``TRIM_TABLE_RECORDED``: another version may end a search a few bits away, within its
+convergence; the table then keeps every installation on the same start). Rerun this after
+changing a model, the FBWA system, a shipped scenario's initial state, the trim search or
+JSBSim: tests/test_trim_table.py fails when the file's JSBSim or search digest is not this
+installation's, or its entries are not what the shipped scenarios' searches return (bit for
+bit under the recorded scipy and numpy, to ``trim_differences``' tolerances under others).
 
 ``--check`` writes nothing: it says which trims the shipped scenarios ask for are missing from
-the file and whether every entry equals a fresh search, bit for bit (exit 1 when not).
+the file and whether every entry equals a fresh search (bit for bit, or to tolerance with the
+versions that differ named, as the test; exit 1 when not).
 """
 
 from __future__ import annotations
@@ -70,8 +75,18 @@ def main() -> int:
     trims = searched_trims(shipped_scenarios())
     if args.check:
         stored = ja.read_trim_table(path)
+        try:
+            libraries = ja.trim_table_library_differences(json.loads(path.read_text()))
+        except (OSError, ValueError):
+            libraries = {}
         missing = [k for k in trims if k not in stored]
-        differ = [k for k in trims if k in stored and stored[k] != trims[k]]
+        if libraries:
+            said = ", ".join(f"{k} {rec} recorded, {inst} installed"
+                             for k, (rec, inst) in libraries.items())  # fmt: skip
+            print(f"{said}: entries compared to tolerance (jsbsim_aircraft.trim_differences)")
+            differ = [k for k in trims if k in stored and ja.trim_differences(stored[k], trims[k])]
+        else:
+            differ = [k for k in trims if k in stored and stored[k] != trims[k]]
         print(f"{len(trims)} trims asked for, {len(missing)} missing, {len(differ)} differ")
         return 1 if missing or differ else 0
     path.write_text(json.dumps(table_json(trims), indent=1) + "\n")

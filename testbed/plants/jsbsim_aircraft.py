@@ -507,6 +507,33 @@ class AircraftState:
     beta_rad: float
 
 
+STATUS_KEYS = ("lat", "lon", "h", "vt", "phi", "theta", "p", "wow", "h_agl")
+"""The READ keys :func:`flight_status` takes, in its order."""
+
+
+def flight_status(
+    values: Sequence[float], contact: Callable[[], tuple[float, float, float]]
+) -> str | None:
+    """:meth:`JSBSimAircraft.status` of the :data:`STATUS_KEYS` values (raw JSBSim units) read
+    at one instant; ``contact()`` gives (sink m/s, roll, pitch rad) at that instant, called only
+    on ground contact.
+
+    The per-step trigger of the fleet (height above ground not positive, which NaN also fails,
+    or weight on wheels) always gives a status here: a NaN height above ground is ``diverged``
+    like a NaN position (:meth:`~testbed.plants.aircraft_fleet.AircraftFleet.advance` relies on
+    it when it steps the aircraft one after the other)."""
+    lat, lon, h, vt, phi, theta, p, wow, h_agl = values
+    if not all(math.isfinite(x) for x in (lat, lon, h, vt, phi, theta, p, h_agl)):
+        return "diverged"
+    if wow > 0.5 or h_agl <= 0.0:
+        sink, roll, pitch = contact()
+        gentle = sink <= LANDED_SINK_MPS and abs(roll) <= LANDED_ROLL_RAD
+        return "landed" if gentle and abs(pitch) <= LANDED_PITCH_RAD else "crashed"
+    if FT * vt < 3.0 or abs(theta) > math.radians(85) or abs(p) > 20.0:
+        return "lost_control"
+    return None
+
+
 class JSBSimAircraft:
     """One JSBSim FDM of a shipped aircraft, stepped at ``dt`` (s)."""
 
@@ -662,16 +689,7 @@ class JSBSimAircraft:
         LANDED_PITCH_RAD), 'diverged' on NaN/inf, 'lost_control' when the attitude or airspeed
         leaves any flyable range; None while flying."""
         r = self._read
-        vals = [r[k].get_double_value() for k in ("lat", "lon", "h", "vt", "phi", "theta", "p")]
-        if not all(math.isfinite(x) for x in vals):
-            return "diverged"
-        if r["wow"].get_double_value() > 0.5 or r["h_agl"].get_double_value() <= 0.0:
-            sink, roll, pitch = self.contact()
-            gentle = sink <= LANDED_SINK_MPS and abs(roll) <= LANDED_ROLL_RAD
-            return "landed" if gentle and abs(pitch) <= LANDED_PITCH_RAD else "crashed"
-        if FT * vals[3] < 3.0 or abs(vals[5]) > math.radians(85) or abs(vals[6]) > 20.0:
-            return "lost_control"
-        return None
+        return flight_status([r[k].get_double_value() for k in STATUS_KEYS], self.contact)
 
     def contact(self) -> tuple[float, float, float]:
         """(sink rate m/s, positive down; roll rad; pitch rad) now: at ground contact, how the
@@ -775,9 +793,11 @@ MAX_TRIMS = 256
 
 TRIM_TABLE_FILE = "trims.json"
 """In the shipped ``aircraft/`` folder: the trims the shipped scenarios ask for, each under its
-:func:`cached_trim` key, as :meth:`JSBSimAircraft.trim` computed them under the JSBSim version the
-file names; written by ``python scripts/make_trim_table.py``, checked by tests/test_trim_table.py.
-A trim search is about 0.8 s (some 26 000 JSBSim steps), three of them in every paper run."""
+:func:`cached_trim` key, as :meth:`JSBSimAircraft.trim` computed them, with the stamp of the
+installation that computed them (:func:`trim_search_stamp`; used under the JSBSim version and
+search code it names, :data:`TRIM_TABLE_CONDITIONS`); written by ``python
+scripts/make_trim_table.py``, checked by tests/test_trim_table.py. A trim search is about 0.8 s
+(some 26 000 JSBSim steps), three of them in every paper run."""
 
 _TABLE: dict[tuple, Trim] | None = None  # TRIM_TABLE_FILE as read by this process
 
@@ -796,13 +816,55 @@ _TRIM_SEARCH_CODE = (
 )  # fmt: skip
 """The code a trim search runs (its source is in :func:`trim_search_stamp`), as defined here."""
 
+TRIM_TABLE_CONDITIONS = ("jsbsim", "search")
+"""The stamp entries a :data:`TRIM_TABLE_FILE` is used under: the JSBSim version and the digest
+of the search's code must be this installation's (the model's digest is in each entry's key).
+JSBSim computes every residual the search evaluates (a trim is a trim of that FDM's
+arithmetic), and the search's code decides what is solved: either one changed, the entries are
+no longer this installation's trims."""
+
+TRIM_TABLE_RECORDED = ("scipy", "numpy")
+"""Stamp entries recorded as information, not conditions: scipy's least_squares and numpy's
+linear algebra choose the path of the iterates, so another version may end the search a few
+bits away, but within its convergence, not on another trim. Measured: numpy 1.26.4 with scipy
+1.11.4 (pyproject.toml's lower bounds), 2.2.6 with 1.15.3 and 2.4.6 with 1.17.1 all return the
+8 shipped trims bit for bit. Refusing the table on such a change would make every run search
+again (about 0.8 s a trim) and start a few bits away from every other installation; the table
+keeps every installation on the same start. tests/test_trim_table.py compares the entries with
+fresh searches bit for bit under the recorded versions, and to :func:`trim_differences`'
+tolerances under others, naming the versions that differ."""
+
+TRIM_RESIDUAL_MAX = 1e-6
+"""Largest residual (:meth:`JSBSimAircraft._trim_residual`: m/s^2, angular 10 x rad/s^2) of a
+trim that counts as converged (the shipped ones: below 1e-11): a start off by this much drifts
+0.5 mm in 30 s."""
+
+TRIM_ANGLE_TOL_RAD = 1e-6
+"""How far a fresh search's alpha, beta, phi (rad) may be from a table entry's when scipy or
+numpy is not the recorded version. Two trims, each with a residual within
+:data:`TRIM_RESIDUAL_MAX`, differ by at most ||J^-1||_inf x 2e-6 <= 2.3e-7 (J the residual's
+Jacobian in x = (alpha, beta, phi, elevator, aileron, throttle), ||J^-1||_inf <= 0.113 per
+m/s^2 at all 8 shipped trims, the bank row the largest); the tolerance leaves 4 x that, yet is
+0.00006 deg."""
+
+TRIM_COMMAND_TOL = 1e-6
+"""The same for the elevator, aileron (-1..1) and throttle (0..1) commands (the same bound:
+x's commands are in the same ||J^-1||_inf)."""
+
+TRIM_THRUST_TOL_N = 1e-4
+"""The same for the thrust at trim (N): about 54 N per unit throttle and 2.2 N per rad of alpha
+at the shipped trims, so within 6e-5 N for commands and angles within their tolerances. (The
+thrust and the residual are reports of the search; a run starts from the angles and the
+commands, :func:`start_trimmed`.)"""
+
 
 def trim_search_stamp() -> dict[str, str | None]:
     """What a trim's bits depend on besides its key: the installed JSBSim, scipy (the
     least-squares search) and numpy, and the sha256 of the search's own code (the methods and
     functions it runs, as source). A :data:`TRIM_TABLE_FILE` holds the stamp it was written
-    under; a table with another stamp is not used. ``search`` is None when the source cannot be
-    read (then no table matches)."""
+    under; it is used only where the :data:`TRIM_TABLE_CONDITIONS` entries (JSBSim, the search)
+    are this installation's, the :data:`TRIM_TABLE_RECORDED` ones (scipy, numpy) are
+    information. ``search`` is None when the source cannot be read (then no table matches)."""
     import inspect
 
     try:
@@ -819,13 +881,14 @@ def trim_search_stamp() -> dict[str, str | None]:
 
 def read_trim_table(path: Path) -> dict[tuple, Trim]:
     """The entries of a :data:`TRIM_TABLE_FILE` at ``path``, keyed as :func:`cached_trim` keys
-    them; empty when the file is missing, unreadable, malformed or written under another stamp
-    than this installation's (:func:`trim_search_stamp`: another JSBSim, scipy or numpy, or an
-    edited search; its trims would then not be what a search here returns)."""
+    them; empty when the file is missing, unreadable, malformed or written under another JSBSim
+    or search code than this installation's (:data:`TRIM_TABLE_CONDITIONS`: its trims would not
+    be this installation's). Another scipy or numpy does not matter
+    (:data:`TRIM_TABLE_RECORDED`)."""
     try:
         data = json.loads(path.read_text())
         stamp = trim_search_stamp()
-        if stamp["search"] is None or any(data[k] != v for k, v in stamp.items()):
+        if stamp["search"] is None or any(data[k] != stamp[k] for k in TRIM_TABLE_CONDITIONS):
             return {}
         table = {}
         for entry in data["trims"]:
@@ -835,6 +898,36 @@ def read_trim_table(path: Path) -> dict[tuple, Trim]:
     except (OSError, ValueError, KeyError, TypeError):
         return {}
     return table
+
+
+def trim_table_library_differences(data: dict) -> dict[str, tuple[object, str | None]]:
+    """The :data:`TRIM_TABLE_RECORDED` libraries whose version in ``data`` (a
+    :data:`TRIM_TABLE_FILE`'s content) is not the installed one: name -> (recorded, installed);
+    {} when the table was computed under the installed scipy and numpy."""
+    stamp = trim_search_stamp()
+    return {k: (data.get(k), stamp[k]) for k in TRIM_TABLE_RECORDED if data.get(k) != stamp[k]}
+
+
+def trim_differences(stored: Trim, fresh: Trim) -> list[str]:
+    """How ``fresh`` (a search here) differs from ``stored`` (a table entry) beyond the stated
+    tolerances (:data:`TRIM_ANGLE_TOL_RAD`, :data:`TRIM_COMMAND_TOL`, :data:`TRIM_THRUST_TOL_N`;
+    either residual above :data:`TRIM_RESIDUAL_MAX`; another airspeed), one line per field;
+    [] when the two are the same trim. For an installation whose scipy or numpy is not the
+    table's (:func:`trim_table_library_differences`): under the recorded ones the two are equal
+    bit for bit."""
+    problems = []
+    tolerances = {"alpha": TRIM_ANGLE_TOL_RAD, "beta": TRIM_ANGLE_TOL_RAD,
+                  "phi": TRIM_ANGLE_TOL_RAD, "elevator": TRIM_COMMAND_TOL,
+                  "aileron": TRIM_COMMAND_TOL, "throttle": TRIM_COMMAND_TOL,
+                  "thrust_n": TRIM_THRUST_TOL_N, "airspeed_mps": 0.0}  # fmt: skip
+    for name, tol in tolerances.items():
+        a, b = getattr(stored, name), getattr(fresh, name)
+        if not abs(b - a) <= tol:
+            problems.append(f"{name}: table {a!r}, search {b!r} (|difference| > {tol:g})")
+    for which, trim in (("table", stored), ("search", fresh)):
+        if not trim.residual <= TRIM_RESIDUAL_MAX:
+            problems.append(f"residual: {which} {trim.residual:.3g} > {TRIM_RESIDUAL_MAX:g}")
+    return problems
 
 
 def trim_table() -> dict[tuple, Trim]:
