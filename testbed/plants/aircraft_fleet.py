@@ -51,6 +51,14 @@ _PUBLISH_KEYS = (
 )  # fmt: skip
 
 _THETA_LIMIT = math.radians(85)  # as JSBSimAircraft.status
+ORDERS = ("aircraft", "tick")
+"""How :meth:`AircraftFleet.advance` steps the aircraft over a stretch between block ticks:
+``aircraft`` (the default), each aircraft's steps back to back, or ``tick``, every aircraft one
+step at a time. The results are the same (the FDMs share nothing, and the failure the stretch
+ends on is found the same way), but one FDM's working set stays in the core's caches over its
+own steps, while tick by tick over many FDMs it does not: a step of an engaged X8 cost 23.4 us
+tick by tick against 22.5 us by aircraft at 3 aircraft, 40 against 27 at 30 and 50 against 27
+at 100 (6-step stretches, AMD EPYC with 1 MB of L2 per core, the CI machine)."""
 
 
 class AircraftFleet:
@@ -74,12 +82,19 @@ class AircraftFleet:
         ids: Sequence[str] | None = None,
         pwm_properties: Sequence[str] = (),
         kernels: str | None = None,
+        order: str = "aircraft",
     ) -> None:
         """``ids``: a name per aircraft for the report (default ``aircraft k``);
         ``pwm_properties``: the (engage, roll, pitch, throttle PWM) properties of an autopilot
         system flying inside the FDMs, which ``rc.pwm`` is written to (empty: none);
         ``kernels``: ``"kernel"`` or ``"numpy"`` (None: :data:`testbed.arrays.KERNELS`), how
-        :meth:`publish` converts the states (the same bits either way)."""
+        :meth:`publish` converts the states (the same bits either way); ``order``: how
+        :meth:`advance` steps the aircraft, ``"tick"`` (all aircraft a step at a time) or
+        ``"aircraft"`` (each aircraft's stretch back to back; the default), the same result
+        either way (:data:`ORDERS`)."""
+        if order not in ORDERS:
+            raise ValueError(f"unknown order {order!r}: choose one of {', '.join(ORDERS)}")
+        self.order = order
         self.aircraft = aircraft
         self.ids = list(ids) if ids is not None else [f"aircraft {k}" for k in range(len(aircraft))]
         self.failed: tuple[int, str] | None = None
@@ -161,6 +176,8 @@ class AircraftFleet:
             self._last_pwm = pwm
             for setter, value in zip(self._pwm_setters, pwm.ravel().tolist(), strict=True):
                 setter(value)
+        if self.order == "aircraft":
+            return self._advance_by_aircraft(steps)
         runs, checks = self._runs, self._checks
         for done in range(steps):
             for run in runs:
@@ -175,6 +192,31 @@ class AircraftFleet:
                     break
         return steps, None
 
+    def _advance_by_aircraft(self, steps: int) -> tuple[int, str | None]:
+        """:meth:`advance` with each aircraft's steps back to back: the same result.
+
+        The aircraft go from the last to the first, each stepping at most up to the earliest
+        per-step trigger (ground contact or a NaN state) met so far. The tick by tick order would
+        stop at that step, S, and name the first aircraft, by index, whose status is not None
+        then. Every aircraft before the lowest-indexed one that triggered at S was stepped after
+        it, so exactly S steps, and that one's own status is not None (a trigger always gives a
+        status: :func:`~testbed.plants.jsbsim_aircraft.flight_status`): the check reads only
+        aircraft that stand at S. Aircraft after it may be a few steps ahead in their FDMs,
+        which nothing reads again: the run ends there."""
+        limit, triggered = steps, False
+        for run, (h_agl, wow) in self._reversed:
+            for done in range(limit):
+                run()
+                if not h_agl() > 0.0 or wow() > 0.5:
+                    limit, triggered = done + 1, True
+                    break
+        if not triggered:
+            return steps, None
+        status = self._check()
+        if status is None:  # cannot happen (see flight_status); never continue out of step
+            raise RuntimeError("a per-step trigger without a failed aircraft")
+        return limit, status
+
     def freeze(self, k: int) -> None:
         """Take aircraft k out of the simulation for good (a lost agent): it is no longer
         stepped or checked, and publishes the state it was lost in."""
@@ -187,6 +229,7 @@ class AircraftFleet:
         live = [a for a, frozen in zip(self.aircraft, self.frozen, strict=True) if not frozen]
         self._runs = [a.fdm.run for a in live]
         self._checks = [(a.getter("h_agl"), a.getter("wow")) for a in live]
+        self._reversed = list(zip(self._runs, self._checks, strict=True))[::-1]
 
     def report(self, record) -> Report | None:
         """``failed``: the aircraft whose FDM ended the run and how (None when none did); after
@@ -198,6 +241,7 @@ class AircraftFleet:
         return Report("failed", {"aircraft": self.ids[index], "status": status, **self.impact})
 
     def _check(self) -> str | None:
+        """The first aircraft (by index) whose status is not None, and that status."""
         for k, a in enumerate(self.aircraft):
             if self.frozen[k]:
                 continue
