@@ -534,6 +534,12 @@ def flight_status(
     return None
 
 
+_CATALOG_CHECKS: dict[tuple, dict[str, str]] = {}
+"""Per (name, model files digest, folder loaded, systems): the model passed the property
+checks of :class:`JSBSimAircraft` and has these malfunction properties (a model that fails them
+is never remembered)."""
+
+
 class JSBSimAircraft:
     """One JSBSim FDM of a shipped aircraft, stepped at ``dt`` (s)."""
 
@@ -587,20 +593,26 @@ class JSBSimAircraft:
             detail = " ".join((error or chatter.text or "JSBSim rejected the XML").split())
             raise AircraftError(f"aircraft '{name}' failed to load: {detail}")
         self.fdm = fdm
-        catalog = property_catalog(fdm)
-        missing = [p for p in (*WRITTEN, *READ.values()) if p not in catalog]
-        if missing:
-            raise AircraftError(f"aircraft '{name}' lacks properties: {', '.join(missing)}")
-        read_only = [p for p in WRITTEN if "W" not in catalog[p]]
-        if read_only:
-            raise AircraftError(f"aircraft '{name}': properties not writable: {read_only}")
+        # the catalog's checks and the malfunction properties, once per model content and
+        # process (about 2 ms an aircraft; a batch worker loads the same models every run)
+        catalog_key = (name, self._files_digest, str(where), tuple(systems))
+        known = _CATALOG_CHECKS.get(catalog_key)
+        if known is None:
+            catalog = property_catalog(fdm)
+            missing = [p for p in (*WRITTEN, *READ.values()) if p not in catalog]
+            if missing:
+                raise AircraftError(f"aircraft '{name}' lacks properties: {', '.join(missing)}")
+            read_only = [p for p in WRITTEN if "W" not in catalog[p]]
+            if read_only:
+                raise AircraftError(f"aircraft '{name}': properties not writable: {read_only}")
+            known = _CATALOG_CHECKS[catalog_key] = _malfunction_properties(catalog)
         pm = fdm.get_property_manager()
         self._read = {k: pm.get_node(v, False) for k, v in READ.items()}
         self._cmd = [pm.get_node(p, False) for p in (CMD_AILERON, CMD_ELEVATOR, CMD_THROTTLE)]
         seed = int(seed) % 2**31  # JSBSim keeps seeds in a C int: larger ones all become -2**31
         fdm[SEEDS[0]] = seed
         fdm[SEEDS[1]] = seed
-        self._malfunctions = _malfunction_properties(catalog)
+        self._malfunctions = dict(known)
         self.mass_kg = float(fdm["inertia/mass-slugs"]) * KG_PER_SLUG
         self._engine_started = False
 
