@@ -4,7 +4,8 @@ hold on a noisy machine.
 For each size n (followers; an X8 leader flies too, so n + 1 aircraft):
 
 (a) raw: n + 1 JSBSim X8 instances, trimmed, stepped in lockstep at 120 Hz with fixed controls,
-    nothing else;
+    nothing else, in stretches of 1/20 s, each aircraft's stretch back to back, as the full
+    loop's plant steps them (:data:`RAW_STRETCH_TICKS`);
 (b) full: the paper's stack (FBWA, middle loop, formation law, L1 leader) with every environment
     model of the paper scenario on (wind, coherent turbulence, GNSS, airspeed, MAVLink network),
     recording off; the FBWA runs where the scenario default puts it, inside each FDM
@@ -29,9 +30,15 @@ Then two more measurements (each can be left out):
     --no-tlog`` of the default scenario (parse, build, load and trim three X8s, one second of
     flight, write the run directory), against a ``python -c`` that imports JSBSim, loads one
     X8 and steps it for one second (:data:`BASELINE_CODE`: the floor any JSBSim program pays),
-    and their ratio; ``testbed --help`` and ``testbed validate paper_2019_rectangle``. Each
-    command runs once untimed first (the disk caches, and the record of the models that load
-    kept by ``jsbsim_aircraft.check_loads``), then ``repeats`` times interleaved.
+    and their ratio; the same run with its kernels compiled (``TESTBED_KERNELS=kernel``: a 1 s
+    run interprets them by default, :func:`testbed.arrays.interpreted_pays`), whose extra CPU
+    time is numba's fixed start-up; ``testbed --help`` and ``testbed validate
+    paper_2019_rectangle``. Each command runs once untimed first (the disk caches, and the
+    record of the models that load kept by ``jsbsim_aircraft.check_loads``), then ``repeats``
+    times interleaved;
+(f) the interpreted kernels' cost: the CPU time of the default scenario's loop over
+    :data:`KERNEL_COST_DURATION_S` with every kernel interpreted, against compiled, per
+    aircraft-second (:func:`run_kernel_cost`).
 
 On a shared machine the load changes between measurements, so each size is measured
 ``repeats`` times with (a), (b) and (c) interleaved, and the figures are medians: the rates'
@@ -39,9 +46,10 @@ medians, and the medians of each repeat's ratios (adjacent measurements share th
 and (e) are interleaved the same way.
 
 ``--json`` writes ``{"rows": [...]}``: a row per size (keyed ``n``), the row of (d) (keyed
-``scenario``) and a row per start-up command (keyed ``startup``: ``run_1s``, ``python_c_jsbsim``,
-``help``, ``validate``, each with ``wall_s`` and ``cpu_s``; ``run_1s`` also carries
-``over_python_c`` and ``cpu_over_python_c``).
+``scenario``) and a row per start-up command (keyed ``startup``: ``run_1s``, ``run_1s_compiled``,
+``python_c_jsbsim``, ``help``, ``validate``, each with ``wall_s`` and ``cpu_s``; ``run_1s`` also
+carries ``over_python_c`` and ``cpu_over_python_c``, ``run_1s_compiled`` ``numba_start_cpu_s``),
+and the row of (f) (``startup: "kernel_cost"``, with ``interpreted_s_per_aircraft_s``).
 """
 
 from __future__ import annotations
@@ -171,8 +179,17 @@ def _build(n: int, duration_s: float):
     return load_and_build(str(path)), tmp
 
 
+RAW_STRETCH_TICKS = 6
+"""(a) steps its aircraft in stretches of this many physics ticks (1/20 s, the full loop's
+shortest block period: the wind's), each aircraft's stretch back to back, as the fleet's
+``advance`` does (:data:`testbed.plants.aircraft_fleet.ORDERS`): the cheapest order for JSBSim,
+so the ratios compare like with like. Tick by tick over 100 aircraft a step costs about 1.8x
+as much (the FDMs' working sets no longer stay in the caches)."""
+
+
 def raw_rate(n_aircraft: int, duration_s: float) -> float:
-    """(a): aircraft-seconds per wall second of bare JSBSim X8s in lockstep."""
+    """(a): aircraft-seconds per wall second of bare JSBSim X8s in lockstep, stepped in
+    stretches of :data:`RAW_STRETCH_TICKS` ticks, each aircraft's stretch back to back."""
     from testbed.geodesy import Origin
     from testbed.plants.jsbsim_aircraft import JSBSimAircraft, start_trimmed
 
@@ -186,10 +203,13 @@ def raw_rate(n_aircraft: int, duration_s: float) -> float:
         aircraft.append(a)
     steps = round(duration_s * 120)
     runs = [a.fdm.run for a in aircraft]
+    stretches = [RAW_STRETCH_TICKS] * (steps // RAW_STRETCH_TICKS)
+    stretches += [steps % RAW_STRETCH_TICKS] if steps % RAW_STRETCH_TICKS else []
     t0 = time.perf_counter()
-    for _ in range(steps):
+    for stretch in stretches:  # as the fleet steps them: each aircraft's stretch back to back
         for run in runs:
-            run()
+            for _ in range(stretch):
+                run()
     wall = time.perf_counter() - t0
     return n_aircraft * duration_s / wall
 
@@ -269,6 +289,7 @@ def run_scenario(
 
 STARTUP = {
     "run_1s": "testbed run --duration 1 --no-rrd --no-tlog --out DIR",
+    "run_1s_compiled": "the same, TESTBED_KERNELS=kernel (numba)",
     "python_c_jsbsim": "python -c: import jsbsim, load one X8, step 1 s",
     "help": "testbed --help",
     "validate": f"testbed validate {SCENARIO}",
@@ -287,6 +308,7 @@ def startup_commands(folder: Path) -> dict[str, list[str]]:
     run = ["run", "--duration", "1", "--no-rrd", "--no-tlog", "--out", str(folder / "run")]
     return {
         "run_1s": [*testbed, *run],
+        "run_1s_compiled": ["env", "TESTBED_KERNELS=kernel", *testbed, *run],
         "python_c_jsbsim": [sys.executable, "-c", code],
         "help": [*testbed, "--help"],
         "validate": [*testbed, "validate", SCENARIO],
@@ -341,6 +363,11 @@ def run_startup(repeats: int = 3, out=print) -> list[dict[str, Any]]:
     for key, times in (("over_python_c", samples), ("cpu_over_python_c", cpu)):
         runs, base = times["run_1s"], times["python_c_jsbsim"]
         rows[0][key] = float(np.median([r / b for r, b in zip(runs, base, strict=True)]))
+    # numba's fixed cost: the compiled run's CPU beyond the interpreted one's (a 1 s run is
+    # interpreted by default, testbed.arrays.interpreted_pays), pairwise
+    compiled = rows[list(commands).index("run_1s_compiled")]
+    compiled["numba_start_cpu_s"] = float(np.median([
+        c - r for c, r in zip(cpu["run_1s_compiled"], cpu["run_1s"], strict=True)]))  # fmt: skip
     out(f"\n{'start-up, whole processes (median of ' + str(repeats) + ')':<58} {'wall s':>7}"
         f" {'cpu s':>6}")  # fmt: skip
     for row in rows:
@@ -348,8 +375,66 @@ def run_startup(repeats: int = 3, out=print) -> list[dict[str, Any]]:
         if "over_python_c" in row:
             extra = (f"  {row['over_python_c']:.1f}x python -c"
                      f" ({row['cpu_over_python_c']:.1f}x in CPU)")  # fmt: skip
+        if "numba_start_cpu_s" in row:
+            extra = f"  numba's start-up: {row['numba_start_cpu_s']:.2f} s of CPU"
         out(f"  {row['command']:<56} {row['wall_s']:>7.2f} {row['cpu_s']:>6.2f}{extra}")
     return rows
+
+
+KERNEL_COST_DURATION_S = 20.0
+"""(f): the flight over which the interpreted kernels' cost is measured."""
+
+_KERNEL_COST_CODE = """\
+import json, sys, time
+from testbed.build import load_and_build
+from testbed.runner import make_simulation
+make_simulation(load_and_build({scenario!r}, duration_s=0.5), keep_series=False)[0].run()
+built = load_and_build({scenario!r}, duration_s={duration!r})
+sim, _ = make_simulation(built, keep_series=False)
+cpu = time.process_time()
+status = sim.run().status
+print(json.dumps({{"cpu_s": time.process_time() - cpu, "status": status,
+                  "aircraft": len(built.scenario.agents) + 1}}))
+"""
+
+
+def run_kernel_cost(repeats: int = 3, out=print) -> dict[str, Any]:
+    """(f): what the interpreted kernels cost, the figure ``testbed run``'s choice of compiled or
+    interpreted kernels rests on (:func:`testbed.arrays.interpreted_pays`): the CPU time of the
+    loop alone (set-up not timed, and the kernels loaded before, by a first 0.5 s flight in the
+    same process: a kernel some block loads at its first call would otherwise count) of
+    :data:`KERNEL_COST_DURATION_S` of the default scenario, in a fresh process with
+    ``TESTBED_KERNELS=python`` and one with ``kernel``, ``repeats``
+    times interleaved; a row keyed ``startup: "kernel_cost"`` with both medians and the median
+    pairwise difference per aircraft per simulated second (``interpreted_s_per_aircraft_s``).
+    RuntimeError when a process fails."""
+    code = _KERNEL_COST_CODE.format(scenario=SCENARIO, duration=KERNEL_COST_DURATION_S)
+    cpu: dict[str, list[float]] = {"python": [], "kernel": []}
+    aircraft = 1
+    for _ in range(repeats):
+        for mode in cpu:
+            env = dict(os.environ, TESTBED_KERNELS=mode)
+            proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                  env=env, check=False)  # fmt: skip
+            if proc.returncode != 0:
+                raise RuntimeError(f"kernel cost ({mode}) failed: {proc.stderr[-2000:]}")
+            result = json.loads(proc.stdout.strip().splitlines()[-1])
+            cpu[mode].append(result["cpu_s"])
+            aircraft = result["aircraft"]
+    scale = KERNEL_COST_DURATION_S * aircraft
+    row = {
+        "startup": "kernel_cost", "repeats": repeats, "duration_s": KERNEL_COST_DURATION_S,
+        "aircraft": aircraft, "interpreted_loop_cpu_s": float(np.median(cpu["python"])),
+        "compiled_loop_cpu_s": float(np.median(cpu["kernel"])),
+        "samples_interpreted_cpu_s": cpu["python"], "samples_compiled_cpu_s": cpu["kernel"],
+        "interpreted_s_per_aircraft_s": float(np.median(
+            [(p - k) / scale for p, k in zip(cpu["python"], cpu["kernel"], strict=True)])),
+    }  # fmt: skip
+    per_ms = row["interpreted_s_per_aircraft_s"] * 1e3
+    out(f"  kernels interpreted, {SCENARIO} {KERNEL_COST_DURATION_S:g} s, loop CPU "
+        f"{row['interpreted_loop_cpu_s']:.2f} s against {row['compiled_loop_cpu_s']:.2f} s "
+        f"compiled: {per_ms:.2f} ms per aircraft-second")  # fmt: skip
+    return row
 
 
 def run_bench(
@@ -373,6 +458,7 @@ def run_bench(
         rows.append(run_scenario(scenario_duration_s, repeats, out))
     if startup:
         rows.extend(run_startup(repeats, out))
+        rows.append(run_kernel_cost(repeats, out))
     return rows
 
 

@@ -625,13 +625,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         options = _telemetry_options(args, out_dir)
         pacer = _pacer(args, built, lambda message: _warn([message], source))
+        # compiled or interpreted kernels (the same bits): interpreted when numba's start-up
+        # would cost more than this run saves by it (testbed.arrays.interpreted_pays)
+        from testbed.arrays import kernels_for_run
+
+        kernels = kernels_for_run(built.scenario.duration_s, len(built.scenario.agents) + 1)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if not args.quiet:
         _say_source(args.scenario, source)
     try:
-        with _stop_on_terminate():  # SIGTERM unwinds the run: its staging is removed
+        with _stop_on_terminate(), kernels:  # SIGTERM unwinds the run: its staging is removed
             summary = run_to_dir(
                 built, out_dir, options, force=args.force,
                 progress=not args.quiet,  # a bar on a terminal, else periodic lines

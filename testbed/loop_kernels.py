@@ -1,6 +1,6 @@
-"""Compiled kernels (numba, nopython) for the fixed per-control-period arithmetic of the loop's
-blocks outside the formation law: the Sec. VI middle loop, the leader estimator bank, the
-GNSS/INS estimate and the neighbour table's snapshot.
+"""Kernels (numba, nopython; or interpreted) for the fixed per-control-period arithmetic of the
+loop's blocks outside the formation law: the Sec. VI middle loop, the leader estimator bank, the
+GNSS/INS estimate, the neighbour table's snapshot, the turbulence interpolation and a GNSS epoch.
 
 Each kernel is the fast path of a numpy function that stays in its own module as the reference
 (``TESTBED_KERNELS=numpy`` in the environment selects the references everywhere, see
@@ -22,62 +22,42 @@ caller owns, so one machine-code object serves every call. ``cache=True`` stores
 this file (``__pycache__``, or numba's user-wide cache where that is not writable), so only the
 first process after an install or an edit of this file compiles them (a few seconds in all).
 
-Each kernel is loaded (from that cache, or compiled) on its first access as an attribute of
-this module, ``from testbed.loop_kernels import ins_kernel`` included (:func:`__getattr__`),
-not at import: a run loads only the kernels its blocks use (a cached load costs about 10 ms
-of CPU a kernel here; the first load of the process also pays numba's typing and target set-up,
-about 0.6 s, which imports scipy.linalg for numba's BLAS check), and :func:`loaded_kernels` says
-which were. Then the module attribute is the numba dispatcher
-itself, so a call pays nothing for the laziness. This module imports numba; the classes that use
-it import it when they are built (when a run is assembled, so that no control period pays the
-load), never at module import, so the command line's start-up (``--help``, ``validate``) does
-not.
+Each kernel is loaded on its first access as an attribute of this module, ``from
+testbed.loop_kernels import ins_kernel`` included (:func:`__getattr__`), not at import: a run
+loads only the kernels its blocks use, and :func:`loaded_kernels` says which were. How it is
+loaded is the process's choice (:func:`testbed.arrays.kernel_execution`): compiled, from
+numba's cache (about 10 ms of CPU a kernel here; the first load of the process also pays
+numba's import and its typing and target set-up, about 0.9 s in all, which imports
+scipy.linalg for numba's BLAS check), or, in a run too short for that to pay, interpreted: the
+function below run by CPython, with the same bits (:mod:`testbed.arrays` says why), and numba
+never imported. Then the module attribute is the dispatcher (or the interpreted function)
+itself, so a call pays nothing for the laziness. This module imports no numba; the classes that
+use a kernel load it when they are built (when a run is assembled, so that no control period
+pays the load), so the command line's start-up (``--help``, ``validate``) does not either.
 """
 
 from __future__ import annotations
 
 import math
-import threading
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from numba import njit
-from numba import types as nt
 
-_F1 = nt.Array(nt.float64, 1, "A", readonly=True)
-_F2 = nt.Array(nt.float64, 2, "A", readonly=True)
-_F3 = nt.Array(nt.float64, 3, "A", readonly=True)
-_I1 = nt.Array(nt.int64, 1, "A", readonly=True)
-_B1 = nt.Array(nt.boolean, 1, "A", readonly=True)
-_O1 = nt.Array(nt.float64, 1, "C")
-_O2 = nt.Array(nt.float64, 2, "C")
-_O3 = nt.Array(nt.float64, 3, "C")
-_OI1 = nt.Array(nt.int64, 1, "C")
-_OB1 = nt.Array(nt.boolean, 1, "C")
+from testbed.arrays import KernelSet
 
-_OPTIONS = {"cache": True, "error_model": "numpy", "nogil": True}
+# Signature codes (testbed.arrays.numba_signature): F1-F3 read-only float64 arrays of any layout,
+# I1 int64, B1 boolean; O1-O4 C-contiguous float64 outputs, OI1 int64, OB1 boolean.
 RAD2DEG = 180.0 / math.pi  # numpy's degrees(x) is x * (180.0 / pi)
 TWO_PI = 2.0 * math.pi
 
-_KERNELS: dict[str, tuple[Callable[..., Any], Any]] = {}
-"""Each kernel's Python function and signature, by name, until its first access compiles it
-(the functions are not module attributes: :func:`__getattr__` is called for their names)."""
-_LOADING = threading.Lock()
+KERNEL_SET = KernelSet(__name__)
+"""This module's kernels (compiled or interpreted on their first access, :mod:`testbed.arrays`)."""
+_KERNELS = KERNEL_SET.declared  # name -> (function, signature)
+_kernel = KERNEL_SET.kernel
+_helper = KERNEL_SET.helper
 
 
-def _kernel(signature: Any) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-    """Declare the decorated function a kernel of ``signature``, compiled with :data:`_OPTIONS`
-    on its first access (:func:`__getattr__`); the name is unbound at the end of the module."""
-
-    def declare(func: Callable[..., Any]) -> Callable[..., Any]:
-        _KERNELS[func.__name__] = (func, signature)
-        return func
-
-    return declare
-
-
-@njit(cache=True, error_model="numpy", inline="always")
+@_helper
 def _maximum(a, b):
     """numpy's ``maximum`` of two floats: NaN if either is (the first NaN), else the larger,
     the second on a tie (so the sign of a zero is the second's)."""
@@ -88,7 +68,7 @@ def _maximum(a, b):
     return a if a > b else b
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@_helper
 def _minimum(a, b):
     """numpy's ``minimum`` of two floats (see :func:`_maximum`)."""
     if a != a:
@@ -98,7 +78,7 @@ def _minimum(a, b):
     return a if a < b else b
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@_helper
 def _mod(a, b):
     """numpy's (and Python's) float ``mod``: fmod, moved into the sign of ``b``; a zero result
     takes the sign of ``b``."""
@@ -111,7 +91,7 @@ def _mod(a, b):
     return m
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@_helper
 def _pid(e, ff, state, k, i, gains, g):
     """One loop ``i`` of PID ``k`` (:meth:`testbed.autopilot.pid.PID.step`, the same operations
     in the same order). ``state[k]`` rows: integral, deriv, prev_error, and row 3 column 0 is 1
@@ -132,7 +112,7 @@ def _pid(e, ff, state, k, i, gains, g):
     return _minimum(_maximum(base + state[k, 0, i], lo), hi)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@_helper
 def _pwm_for(v, limit_lo, limit_hi, trim, rc_min, rc_max):
     """:func:`testbed.autopilot.fbwa.pwm_for` of one value."""
     if v >= 0:
@@ -140,14 +120,15 @@ def _pwm_for(v, limit_lo, limit_hi, trim, rc_min, rc_max):
     return trim - (trim - rc_min) * v / limit_lo
 
 
-MIDDLE_LOOP_SIGNATURE = nt.int64(
+MIDDLE_LOOP_SIGNATURE = (
+    "int64",
     # p_d, p_d_dot, s_d, u, velocity, airspeed, phi_hat, theta_hat
-    _F2, _F2, _F1, _F1, _F2, _F1, _F1, _F1,
+    "F2", "F2", "F1", "F1", "F2", "F1", "F1", "F1",
     # PID states (3: pitch, roll, throttle; 4: integral, deriv, prev_error, has_prev; n),
     # gains (3, 7), constants (see MIDDLE_LOOP_CONSTANTS)
-    _O3, _F2, _F1,
+    "O3", "F2", "F1",
     # outputs: (roll, pitch, throttle, airspeed demand) (4, n), pwm (n, 3)
-    _O2, _O2,
+    "O2", "O2",
 )  # fmt: skip
 
 #: the middle loop's constants, in the kernel's order
@@ -219,7 +200,7 @@ def middle_loop_kernel(
 # -- velocity frames (testbed.so_m.velocity_frames) --------------------------------------------
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@_helper
 def _velocity_frame(vx, vy, vz, R, i):
     """Row ``i`` of :func:`testbed.so_m.velocity_frames`: R[i] from one velocity (NED); returns
     the speed (``row_norms``)."""
@@ -239,7 +220,7 @@ def _velocity_frame(vx, vy, vz, R, i):
     return speed
 
 
-@_kernel(nt.int64(_F2, _O3, _O1))
+@_kernel(("int64", "F2", "O3", "O1"))
 def velocity_frames_kernel(velocity, R, speed):
     """:func:`testbed.so_m.velocity_frames` of (n, 3) velocities into R (n, 3, 3), and their
     norms (``row_norms``) into ``speed`` (n,); returns 0, or 1 for a wrong shape."""
@@ -254,7 +235,7 @@ def velocity_frames_kernel(velocity, R, speed):
 # -- the leader estimator bank (testbed.leaders.estimator.LeaderEstimatorBank) -----------------
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@_helper
 def _bank_row(i, k, q_g, q_g_dot, d, T_nom, a_nom, tau, seen, v, Rb, bq, bqd, bR, bqdd, bRd,
               bRdd, R):  # fmt: skip
     """One row ``i`` of :meth:`LeaderEstimatorBank.update` from sample ``k`` of the inputs (its
@@ -288,11 +269,12 @@ def _bank_row(i, k, q_g, q_g_dot, d, T_nom, a_nom, tau, seen, v, Rb, bq, bqd, bR
     seen[i] += 1
 
 
-BANK_SIGNATURE = nt.int64(
+BANK_SIGNATURE = (
+    "int64",
     # rows, q_g, q_g_dot, dt, (T, a, tau)
-    _I1, _F2, _F2, _F1, nt.float64, nt.float64, nt.float64,
+    "I1", "F2", "F2", "F1", "float64", "float64", "float64",
     # the bank's state: seen, _v, _R, q_g, q_g_dot, R_g, q_g_ddot, R_g_dot, R_g_ddot; scratch R
-    _OI1, _O2, _O3, _O2, _O2, _O3, _O2, _O3, _O3, _O3,
+    "OI1", "O2", "O3", "O2", "O2", "O3", "O2", "O3", "O3", "O3",
 )  # fmt: skip
 
 
@@ -321,17 +303,18 @@ def bank_update_kernel(rows, q_g, q_g_dot, dt, T_nom, a_nom, tau, seen, v, Rb, b
     return 0
 
 
-LEADER_SIGNATURE = nt.int64(
+LEADER_SIGNATURE = (
+    "int64",
     # the table's send times (n,), positions and velocities (n, 3) of the leader column
-    _F1, _F2, _F2,
+    "F1", "F2", "F2",
     # the send time of the sample each row used last (n,), t, physics_hz, extrapolate, the age
     # beyond which a row is stale (inf: never)
-    _O1, nt.float64, nt.float64, nt.boolean, nt.float64,
+    "O1", "float64", "float64", "boolean", "float64",
     # the bank (T, a, tau, seen, _v, _R, q_g, q_g_dot, R_g, q_g_ddot, R_g_dot, R_g_ddot)
-    nt.float64, nt.float64, nt.float64, _OI1, _O2, _O3, _O2, _O2, _O3, _O2, _O3, _O3,
+    "float64", "float64", "float64", "OI1", "O2", "O3", "O2", "O2", "O3", "O2", "O3", "O3",
     # outputs: the snapshot's ages (n,), the age since the last sample used (n,), the signals
     # (q_g, q_g_dot, q_g_ddot) (3, n, 3) and (R_g, R_g_dot, R_g_ddot) (3, n, 3, 3); scratch R
-    _O1, _O1, _O3, nt.Array(nt.float64, 4, "C"), _O3,
+    "O1", "O1", "O3", "O4", "O3",
 )  # fmt: skip
 
 
@@ -384,13 +367,14 @@ def leader_kernel(t_send, pos, vel, leader_t, t, physics_hz, extrapolate, stale_
 
 # -- the neighbour table's snapshot (testbed.environment.network.receiver) --------------------
 
-SNAPSHOT_SIGNATURE = nt.int64(
+SNAPSHOT_SIGNATURE = (
+    "int64",
     # the table: send times (R, S), positions, velocities, euler (R, S, 3), receive times (R, S)
-    _F2, _F3, _F3, _F3, _F2,
+    "F2", "F3", "F3", "F3", "F2",
     # the requested rows (receivers, senders), t_now, extrapolate, max_age_s (inf: none)
-    _I1, _I1, nt.float64, nt.boolean, nt.float64,
+    "I1", "I1", "float64", "boolean", "float64",
     # outputs: (position, velocity, euler) (3, K, 3), (t_send, t_receive, age) (3, K), valid (K,)
-    _O3, _O2, _OB1,
+    "O3", "O2", "OB1",
 )  # fmt: skip
 
 
@@ -438,7 +422,7 @@ def snapshot_kernel(t_send, position, velocity, euler, t_receive, receivers, sen
 # -- the GNSS/INS estimate (testbed.environment.sensing.StateSource._ins) ---------------------
 
 
-@_kernel(nt.int64(_F2, _F2, nt.float64, _F1, _B1, _F2, _F2, _O2, _O2))
+@_kernel(("int64", "F2", "F2", "float64", "F1", "B1", "F2", "F2", "O2", "O2"))
 def ins_kernel(pos, vel, t, t_fix, valid, err_pos, err_vel, est_pos, est_vel):
     """The INS estimate of ``StateSource.at``: where a node has a fix, its truth plus the fix's
     error (the position error grown by the velocity error times the fix's age); elsewhere the
@@ -461,7 +445,7 @@ def ins_kernel(pos, vel, t, t_fix, valid, err_pos, err_vel, est_pos, est_vel):
     return 0
 
 
-@_kernel(nt.int64(_O1, _I1, _F1))
+@_kernel(("int64", "O1", "I1", "F1"))
 def scatter_max_kernel(out, index, values):
     """``np.maximum.at(out, index, values)``: returns 0, or 1 for an index out of range."""
     n = out.shape[0]
@@ -475,7 +459,7 @@ def scatter_max_kernel(out, index, values):
     return 0
 
 
-@_kernel(nt.int64(_F2, _F2, _O1))
+@_kernel(("int64", "F2", "F2", "O1"))
 def difference_norms_kernel(a, b, out):
     """``row_norms(a - b)`` of (n, 3) arrays into ``out`` (n,); returns 0, or 1 for a wrong
     shape."""
@@ -490,10 +474,8 @@ def difference_norms_kernel(a, b, out):
 
 # -- the coherent turbulence field (testbed.environment.turbulence) ----------------------------
 
-_G2 = nt.Array(nt.float64, 2, "C", readonly=True)
 
-
-@njit(cache=True, error_model="numpy", inline="always")
+@_helper
 def _bilinear(field, n, dx, x, y):
     """``CoherentTurbulenceField._components_scalar`` of one component at (x, y)."""
     gx, gy = x / dx, y / dx
@@ -509,11 +491,12 @@ def _bilinear(field, n, dx, x, y):
     )
 
 
-TURBULENCE_SIGNATURE = nt.int64(
+TURBULENCE_SIGNATURE = (
+    "int64",
     # positions (k, 3) NED, the mean wind's north and east (m/s), t
-    _F2, nt.float64, nt.float64, nt.float64,
-    # the u, v, w grids, their sizes (3,) and spacings (3,); output (k, 3)
-    _G2, _G2, _G2, _I1, _F1, _O2,
+    "F2", "float64", "float64", "float64",
+    # the u, v, w grids (read-only, C-contiguous), their sizes (3,) and spacings (3,); output
+    "G2", "G2", "G2", "I1", "F1", "O2",
 )  # fmt: skip
 
 
@@ -546,13 +529,14 @@ def turbulence_kernel(p, wind_n, wind_e, t, field_u, field_v, field_w, sizes, sp
 
 # -- a GNSS epoch (testbed.environment.sensors.gps.GpsReceiver.measure) ------------------------
 
-GPS_SIGNATURE = nt.int64(
+GPS_SIGNATURE = (
+    "int64",
     # the agents' unit Gauss-Markov states (n, 3), advanced in place; the epoch's draws (n, 9);
     # the common-mode state (3,) (already advanced); phi, drive, the independent and common
     # weights; the GM, white-position and velocity sigmas (3,) each
-    _O2, _F2, _F1, nt.float64, nt.float64, nt.float64, nt.float64, _F1, _F1, _F1,
+    "O2", "F2", "F1", "float64", "float64", "float64", "float64", "F1", "F1", "F1",
     # the true positions and velocities (n, 3); outputs: the fix's positions and velocities
-    _F2, _F2, _O2, _O2,
+    "F2", "F2", "O2", "O2",
 )  # fmt: skip
 
 
@@ -579,29 +563,21 @@ def gps_fix_kernel(z, w, z_common, phi, drive, w_ind, w_com, gm_sigma, white_sig
     return 0
 
 
-for _name in _KERNELS:  # only the declarations stay: the dispatchers come on first access
-    del globals()[_name]
+KERNEL_SET.unbind(globals())  # only the declarations stay: the kernels come on first access
 
 
 def __getattr__(name: str) -> Any:
-    """The kernel ``name`` (a numba dispatcher of its one signature): loaded from numba's cache
-    or compiled on the first access, then a module attribute like any other (PEP 562: Python
-    calls this only for a name the module does not have). AttributeError for anything else."""
-    if name not in _KERNELS:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    with _LOADING:
-        dispatcher = globals().get(name)
-        if dispatcher is None:
-            func, signature = _KERNELS[name]
-            dispatcher = njit(signature, **_OPTIONS)(func)
-            globals()[name] = dispatcher
-    return dispatcher
+    """The kernel ``name``, compiled (a numba dispatcher of its one signature, loaded from
+    numba's cache or compiled) or interpreted, as :func:`testbed.arrays.kernel_execution`
+    says, on the first access; then a module attribute like any other (PEP 562: Python calls
+    this only for a name the module does not have). AttributeError for anything else."""
+    return KERNEL_SET.attribute(name)
 
 
 def loaded_kernels() -> set[str]:
     """The names of the kernels this process has loaded (or compiled) so far."""
-    return {name for name in _KERNELS if name in globals()}
+    return KERNEL_SET.loaded()
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_KERNELS))
+    return sorted(set(globals()) | set(KERNEL_SET.declared))

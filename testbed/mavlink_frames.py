@@ -21,7 +21,6 @@ import os
 import struct
 
 os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink2
 from pymavlink.generator import mavcrc
 
 MAGIC_V2 = 0xFD
@@ -114,9 +113,27 @@ def parse(frame: bytes, layouts: dict[int, MessageLayout]) -> tuple[MessageLayou
     return layout, frame[4], frame[5], frame[6], layout.unpack(bytes(frame[HEADER_LEN:end]))
 
 
-RC_CHANNELS_OVERRIDE = MessageLayout(mavlink2.MAVLink_rc_channels_override_message)
-GLOBAL_POSITION_INT = MessageLayout(mavlink2.MAVLink_global_position_int_message)
-ATTITUDE = MessageLayout(mavlink2.MAVLink_attitude_message)
+_LAYOUTS = {
+    "RC_CHANNELS_OVERRIDE": "MAVLink_rc_channels_override_message",
+    "GLOBAL_POSITION_INT": "MAVLink_global_position_int_message",
+    "ATTITUDE": "MAVLink_attitude_message",
+}
+"""The layouts this module offers as attributes (``RC_CHANNELS_OVERRIDE``...), by their
+pymavlink class: built on first access (:func:`__getattr__`), since importing pymavlink's
+dialect costs about 35-55 ms of start-up, which importing a scenario (``testbed validate``)
+does not need."""
+
+
+def __getattr__(name: str) -> MessageLayout:
+    """``RC_CHANNELS_OVERRIDE``, ``GLOBAL_POSITION_INT`` or ``ATTITUDE``: the layout, built from
+    pymavlink's dialect on the first access, then a module attribute (PEP 562)."""
+    if name not in _LAYOUTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    layout = MessageLayout(getattr(mavlink2, _LAYOUTS[name]))
+    globals()[name] = layout
+    return layout
 
 
 def parse_pair(

@@ -41,9 +41,10 @@ def test_startup_rows_are_medians_of_whole_processes(monkeypatch, capsys):
     fake = {name: [sys.executable, "-c", "pass"] for name in bench.STARTUP}
     monkeypatch.setattr(bench, "startup_commands", lambda folder: fake)
     rows = bench.run_startup(repeats=3)
-    assert [r["startup"] for r in rows] == ["run_1s", "python_c_jsbsim", "help", "validate"]
+    assert [r["startup"] for r in rows] == ["run_1s", "run_1s_compiled", "python_c_jsbsim",
+                                            "help", "validate"]  # fmt: skip
     assert all(len(r["samples_s"]) == 3 and r["wall_s"] > 0 for r in rows)
-    run, base = rows[0]["samples_s"], rows[1]["samples_s"]
+    run, base = rows[0]["samples_s"], rows[2]["samples_s"]
     ratios = sorted(r / b for r, b in zip(run, base, strict=True))
     assert rows[0]["over_python_c"] == pytest.approx(ratios[1])
     printed = capsys.readouterr().out

@@ -110,3 +110,35 @@ def test_an_unknown_name_is_an_attribute_error():
     else:
         raise AssertionError("no AttributeError")
     assert "gps_fix_kernel" in dir(lk) and "gps_fix_kernel" in lk._KERNELS
+
+
+def test_importing_the_kernel_modules_imports_neither_numba_nor_the_mavlink_dialect():
+    """The kernels' modules declare their kernels without numba (it comes with the first
+    compiled kernel), and the RC override codec builds its layout from pymavlink's dialect at
+    its first frame, not at import; an interpreted kernel loaded and called imports no numba
+    either."""
+    code = (
+        "import json, sys\n"
+        "import numpy as np\n"
+        "from testbed import arrays, loop_kernels\n"
+        "from testbed.formation import law_kernel\n"
+        "from testbed.plants import fleet_kernel\n"
+        "from testbed.environment import wind_kernel\n"
+        "from testbed.autopilot import rc_override\n"
+        "out = {'numba': 'numba' in sys.modules,\n"
+        "       'dialect': 'pymavlink.dialects.v20.common' in sys.modules}\n"
+        "arrays.set_kernel_execution('python')\n"
+        "a = np.ones((2, 3)); norms = np.empty(2)\n"
+        "out['status'] = loop_kernels.difference_norms_kernel(a, a * 2, norms)\n"
+        "out['norms'] = norms.tolist()\n"
+        "out['numba_after'] = 'numba' in sys.modules\n"
+        "frame = rc_override.RcOverrideEncoder(1).encode(1500, 1400, 1100)\n"
+        "out['decoded'] = rc_override.RcOverrideDecoder(1).decode(frame).pitch_pwm\n"
+        "out['dialect_after'] = 'pymavlink.dialects.v20.common' in sys.modules\n"
+        "print(json.dumps(out))\n"
+    )
+    out = _python(code, {k: v for k, v in os.environ.items() if k != "TESTBED_KERNELS"})
+    assert out["numba"] is False and out["dialect"] is False
+    assert out["status"] == 0 and out["norms"] == [3**0.5, 3**0.5]
+    assert out["numba_after"] is False
+    assert out["decoded"] == 1400 and out["dialect_after"] is True

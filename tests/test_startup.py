@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from testbed.plants import jsbsim_aircraft as ja
@@ -168,3 +169,23 @@ def test_the_bench_start_up_rows_report_each_command_s_own_cpu_time(monkeypatch)
     assert sleeper["wall_s"] >= 0.4 and max(sleeper["samples_cpu_s"]) < 0.3  # its own, no more
     assert all(c <= w for c, w in zip(spinner["samples_cpu_s"], spinner["samples_s"], strict=True))
     assert sleeper["cpu_over_python_c"] < 1 and sleeper["over_python_c"] > 0
+    compiled = rows["run_1s_compiled"]  # a spinner: its CPU beyond the sleeper's, pairwise
+    assert compiled["numba_start_cpu_s"] == pytest.approx(float(np.median(
+        [c - r for c, r in zip(compiled["samples_cpu_s"], sleeper["samples_cpu_s"],
+                               strict=True)])))  # fmt: skip
+    assert compiled["numba_start_cpu_s"] >= 0.3 - max(sleeper["samples_cpu_s"])
+
+
+def test_the_kernel_cost_row_compares_the_interpreted_loop_with_the_compiled_one(monkeypatch):
+    """(f) on a 1 s flight, once each: both modes' loop CPU times (the loop alone, a fresh
+    process each) and their difference per aircraft-second, of the scenario's 3 aircraft."""
+    from testbed import bench
+
+    monkeypatch.setattr(bench, "KERNEL_COST_DURATION_S", 1.0)
+    lines: list[str] = []
+    row = bench.run_kernel_cost(repeats=1, out=lines.append)
+    assert row["startup"] == "kernel_cost" and row["aircraft"] == 3 and row["duration_s"] == 1.0
+    (p,), (k,) = row["samples_interpreted_cpu_s"], row["samples_compiled_cpu_s"]
+    assert p > 0 and k > 0
+    assert row["interpreted_s_per_aircraft_s"] == pytest.approx((p - k) / 3.0)
+    assert "ms per aircraft-second" in lines[-1]

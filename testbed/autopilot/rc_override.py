@@ -16,7 +16,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from testbed.mavlink_frames import RC_CHANNELS_OVERRIDE, FrameError, parse
+from testbed import mavlink_frames
+from testbed.mavlink_frames import FrameError, parse
 
 IGNORE = 65535
 GCS_SYSTEM_ID = 255  # ArduPilot accepts overrides only from its GCS id (SYSID_MYGCS, default 255)
@@ -55,7 +56,7 @@ class RcOverrideEncoder:
 
     def encode(self, roll_pwm: int, pitch_pwm: int, throttle_pwm: int) -> bytes:
         """A MAVLink 2 frame with channels 1-3 set and 4-8 ignored. PWM must fit uint16."""
-        frame = RC_CHANNELS_OVERRIDE.pack(
+        frame = mavlink_frames.RC_CHANNELS_OVERRIDE.pack(
             self.seq, self.source_system, self.source_component,
             (int(roll_pwm), int(pitch_pwm), int(throttle_pwm), IGNORE, IGNORE, IGNORE, IGNORE,
              IGNORE, self.target_system, 1),
@@ -74,12 +75,13 @@ class RcOverrideDecoder:
 
     def decode(self, frame: bytes) -> RcOverride:
         """Decode one whole frame; raise MalformedFrameError (and count it) if it is not valid."""
+        layouts = _LAYOUTS or _layouts()
         try:
-            _, _, source, _, values = parse(frame, _LAYOUTS)
+            _, _, source, _, values = parse(frame, layouts)
         except FrameError as exc:
             self.rejected += 1
             raise MalformedFrameError(f"not a valid RC_CHANNELS_OVERRIDE frame: {exc}") from None
-        target = values[_TARGET]
+        target = values[_TARGET[0]]
         if source != self.accept_from or target != self.system_id:
             self.rejected += 1
             raise MalformedFrameError(f"override from system {source} to {target} ignored")
@@ -93,5 +95,14 @@ class RcOverrideDecoder:
 COMPANION_COMPONENT_ID = 190
 """The component id the overrides carry by default (MAV_COMP_ID_MISSIONPLANNER, what they have
 always carried)."""
-_LAYOUTS = {RC_CHANNELS_OVERRIDE.msg_id: RC_CHANNELS_OVERRIDE}
-_TARGET = RC_CHANNELS_OVERRIDE.index("target_system")
+_LAYOUTS: dict = {}
+"""{msg id: the RC_CHANNELS_OVERRIDE layout}, filled by the first decode (:func:`_layouts`):
+the layout comes from pymavlink's dialect, which importing this module does not load."""
+_TARGET = [0]  # the wire position of target_system, set with _LAYOUTS
+
+
+def _layouts() -> dict:
+    layout = mavlink_frames.RC_CHANNELS_OVERRIDE
+    _TARGET[0] = layout.index("target_system")
+    _LAYOUTS[layout.msg_id] = layout
+    return _LAYOUTS

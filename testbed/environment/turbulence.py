@@ -545,7 +545,7 @@ class CoherentTurbulenceField:
         return out
 
     def _load_kernel(self) -> Callable:
-        from testbed.loop_kernels import turbulence_kernel  # numba: imported here
+        from testbed.loop_kernels import turbulence_kernel  # compiled or interpreted: here
 
         self._kernel = turbulence_kernel
         return turbulence_kernel

@@ -8,30 +8,29 @@ additions and divisions (x + y is y + x bit for bit; nothing is multiplied, so n
 fused, and there is no ``fastmath``), so the two agree bit for bit (tests/test_wind_block.py).
 The turbulence field's sample (a matrix product, which stays in numpy) is its input.
 
-This module imports numba: the wind block imports it when it is built (``cache=True``: compiled
-once per install, then loaded from ``__pycache__``).
+The kernel is loaded when the wind block is built (its first access as a module attribute),
+compiled by numba (``cache=True``: compiled once per install, then loaded from ``__pycache__``)
+or, in a run too short for numba to pay, interpreted with the same bits (``TESTBED_KERNELS``,
+:mod:`testbed.arrays`); this module imports no numba.
 """
 
 from __future__ import annotations
 
-from numba import njit
-from numba import types as nt
+from typing import Any
 
+from testbed.arrays import KernelSet
 from testbed.units import FT
 
+KERNEL_SET = KernelSet(__name__)
+
 # steady (1 or k, 3) m/s NED; gust (3,) m/s, the 1-cosine gusts; sample (k, 3) m/s, the
-# turbulence at each aircraft, or (0, 3) for none; outputs fps (k, 6), columns (3, n)
-WIND_SIGNATURE = nt.int64(
-    nt.Array(nt.float64, 2, "A", readonly=True),
-    nt.Array(nt.float64, 1, "A", readonly=True),
-    nt.Array(nt.float64, 2, "A", readonly=True),
-    nt.Array(nt.float64, 2, "C"),
-    nt.Array(nt.float64, 2, "C"),
-)
+# turbulence at each aircraft, or (0, 3) for none; outputs fps (k, 6), columns (3, n) (codes of
+# testbed.arrays.numba_signature: F read-only of any layout, O C-contiguous outputs)
+WIND_SIGNATURE = ("int64", "F2", "F1", "F2", "O2", "O2")
 
 
-@njit(WIND_SIGNATURE, cache=True, error_model="numpy", nogil=True)
-def wind_kernel(steady, gust, sample, fps, columns):  # pragma: no cover - numba
+@KERNEL_SET.kernel(WIND_SIGNATURE)
+def wind_kernel(steady, gust, sample, fps, columns):
     """For each of the k aircraft (rows of ``fps``), with its gust ``gust + sample`` (``gust``
     alone without a sample): ``fps`` row, its steady wind (row 0 of ``steady`` when it has one
     row) then its gust, in ft/s (value / FT); ``columns[:, i]``: steady wind + gust (m/s) of the
@@ -59,3 +58,12 @@ def wind_kernel(steady, gust, sample, fps, columns):  # pragma: no cover - numba
             if i < n:
                 columns[c, i] = s + g
     return 0
+
+
+KERNEL_SET.unbind(globals())
+
+
+def __getattr__(name: str) -> Any:
+    """``wind_kernel``, compiled or interpreted as :func:`testbed.arrays.kernel_execution`
+    says, on its first access (then a module attribute); AttributeError for anything else."""
+    return KERNEL_SET.attribute(name)

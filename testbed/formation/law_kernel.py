@@ -13,41 +13,45 @@ results (inf, NaN) where numpy would warn.
 One signature is compiled, with every input a read-only array of any layout (``"A"``: broadcast,
 strided and read-only arrays are accepted without copies) and every output a C-contiguous array
 the caller allocates, so one machine-code object serves every call. ``cache=True`` stores it next
-to this file (``__pycache__``): only the first process after an install or an edit of this file
-compiles (about 5 s on an idle core); later ones load it (about 0.5 s, plus 0.4 s to import
-numba), once per process.
+to this file (``__pycache__``, or numba's user-wide cache where that is not writable): only the
+first process after an install or an edit of this file compiles (about 5 s on an idle core);
+later ones load it (about 50 ms, plus numba's import and set-up, about 0.9 s), once per process.
 
-This module imports numba; :mod:`.law` imports it on the first kernel evaluation only, so
-``import testbed.formation`` (and the command line's start-up) does not.
+A run too short for that to pay runs the same function interpreted (``TESTBED_KERNELS``, see
+:mod:`testbed.arrays`), with the same bits, and never imports numba. ``sd * sd`` is spelled out
+for that: numba computes ``sd**2`` as that product, CPython as ``pow(sd, 2.0)``.
+
+This module imports no numba: the kernel is loaded (compiled or interpreted) on the first access
+of ``evaluate_kernel``, which :mod:`.law` makes on its first kernel evaluation, so ``import
+testbed.formation`` (and the command line's start-up) does not.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
-from numba import njit
-from numba import types as nt
 
-_F1 = nt.Array(nt.float64, 1, "A", readonly=True)
-_F2 = nt.Array(nt.float64, 2, "A", readonly=True)
-_F3 = nt.Array(nt.float64, 3, "A", readonly=True)
-_I2 = nt.Array(nt.int64, 2, "A", readonly=True)
-_O1 = nt.Array(nt.float64, 1, "C")
-_O2 = nt.Array(nt.float64, 2, "C")
-_O3 = nt.Array(nt.float64, 3, "C")
-_B1 = nt.Array(nt.boolean, 1, "C")
+from testbed.arrays import KernelSet
 
-SIGNATURE = nt.int64(
+KERNEL_SET = KernelSet(__name__)
+"""This module's kernel (compiled or interpreted on its first access, :mod:`testbed.arrays`)."""
+
+# codes of testbed.arrays.numba_signature: F read-only float64 inputs of any layout, I2 int64,
+# O C-contiguous float64 outputs, OB1 boolean
+SIGNATURE = (
+    "int64",
     # agents: q, q_dot, s, R, v
-    _F2, _F2, _F1, _F3, _F2,
+    "F2", "F2", "F1", "F3", "F2",
     # neighbour data per directed edge: q, q_dot
-    _F2, _F2,
+    "F2", "F2",
     # leader signals per agent: q_g, q_g_dot, q_g_ddot, R_g, R_g_dot, R_g_ddot
-    _F2, _F2, _F2, _F3, _F3, _F3,
+    "F2", "F2", "F2", "F3", "F3", "F3",
     # the law's constants: nu1, nu2, per agent (see ``PER_AGENT``), per directed edge
     # (receiver, neighbour) and beta
-    nt.float64, nt.float64, _F2, _I2, _F2,
+    "float64", "float64", "F2", "I2", "F2",
     # outputs: zeta, p_d, p_d_dot, b_d, s_d, s_d_dot, u, Omega, outside_limits, a1_violated
-    _O2, _O2, _O2, _O2, _O1, _O1, _O1, _O3, _B1, _B1,
+    "O2", "O2", "O2", "O2", "O1", "O1", "O1", "O3", "OB1", "OB1",
 )  # fmt: skip
 
 #: the columns of the per-agent constants, then alpha (m columns) and d (m columns); ``lo`` and
@@ -62,17 +66,7 @@ ARGUMENTS = (
 )  # fmt: skip
 
 
-def _compiled(func):
-    """``func`` compiled for :data:`SIGNATURE`, cached on disk when numba finds a writable place
-    (``__pycache__`` here, else the user's cache directory; ``NUMBA_CACHE_DIR`` overrides)."""
-    options = {"error_model": "numpy", "nogil": True}
-    try:
-        return njit(SIGNATURE, cache=True, **options)(func)
-    except RuntimeError:  # no writable cache location: compile in memory for this process
-        return njit(SIGNATURE, cache=False, **options)(func)
-
-
-@_compiled
+@KERNEL_SET.kernel(SIGNATURE)
 def evaluate_kernel(
     q, q_dot, s, R, v, nq, nq_dot, q_g, q_g_dot, q_g_ddot, R_g, R_g_dot, R_g_ddot,
     nu1, nu2, per_agent, edges, beta,
@@ -262,7 +256,7 @@ def evaluate_kernel(
             x[a] = acc
             y[a] = acc_dot
         es = eta[i] * sd
-        sd2 = sd**2
+        sd2 = sd * sd  # numba's sd**2 (CPython's ** is pow(), which may round otherwise)
         for a in range(m):
             w[a] = es * v[i, a] - y[a] / sd2
         for a in range(m):
@@ -270,3 +264,12 @@ def evaluate_kernel(
                 Omega[i, a, b] = x[a] * w[b] - x[b] * w[a]
             b_d[i, a] = p_d[i, a] / sd
     return 0
+
+
+KERNEL_SET.unbind(globals())
+
+
+def __getattr__(name: str) -> Any:
+    """``evaluate_kernel``, compiled or interpreted as :func:`testbed.arrays.kernel_execution`
+    says, on its first access (then a module attribute); AttributeError for anything else."""
+    return KERNEL_SET.attribute(name)

@@ -10,18 +10,21 @@ every operation is one IEEE subtraction, multiplication or comparison (numpy's `
 ``error_model="numpy"`` keeps NaN and inf where numpy keeps them (tests/test_fleet_publish.py
 checks the two on random and non-finite inputs).
 
-This module imports numba: :class:`~testbed.plants.aircraft_fleet.AircraftFleet` imports it when
-a fleet is built (``cache=True``: compiled once per install, then loaded from ``__pycache__``).
+The kernel is loaded when :class:`~testbed.plants.aircraft_fleet.AircraftFleet` is built (its
+first access as a module attribute), compiled by numba (``cache=True``: compiled once per install,
+then loaded from ``__pycache__``) or, in a run too short for numba to pay, interpreted with the
+same bits (``TESTBED_KERNELS``, :mod:`testbed.arrays`); this module imports no numba.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
-from numba import njit
-from numba import types as nt
-
+from testbed.arrays import KernelSet
 from testbed.units import FT
+
+KERNEL_SET = KernelSet(__name__)
 
 RADIANS = math.pi / 180.0  # numpy's radians(x) is x * (pi / 180.0)
 THETA_LIMIT = math.radians(85)  # as JSBSimAircraft.status
@@ -29,18 +32,12 @@ THETA_LIMIT = math.radians(85)  # as JSBSimAircraft.status
 # raw (n, 17): the fleet's _PUBLISH_KEYS per aircraft (any layout); origin (6, n): lat0 (deg),
 # lon0 (deg), alt0 (m), the meridian and prime-vertical radii m, n (m), cos(lat0); frozen (n,);
 # outputs: position (n, 3) m in E, velocity (n, 3) m/s in E, airspeed (n,) m/s
-PUBLISH_SIGNATURE = nt.int64(
-    nt.Array(nt.float64, 2, "A", readonly=True),
-    nt.Array(nt.float64, 2, "A", readonly=True),
-    nt.Array(nt.boolean, 1, "A", readonly=True),
-    nt.Array(nt.float64, 2, "C"),
-    nt.Array(nt.float64, 2, "C"),
-    nt.Array(nt.float64, 1, "C"),
-)
+# (codes of testbed.arrays.numba_signature: F read-only of any layout, O C-contiguous outputs)
+PUBLISH_SIGNATURE = ("int64", "F2", "F2", "B1", "O2", "O2", "O1")
 
 
-@njit(PUBLISH_SIGNATURE, cache=True, error_model="numpy", nogil=True)
-def publish_kernel(raw, origin, frozen, position, velocity, airspeed):  # pragma: no cover - numba
+@KERNEL_SET.kernel(PUBLISH_SIGNATURE)
+def publish_kernel(raw, origin, frozen, position, velocity, airspeed):
     """Fill ``position``, ``velocity`` and ``airspeed`` from ``raw`` (JSBSim units: deg, m, ft/s,
     rad, rad/s, ft) and return 1 when every aircraft is flying or frozen, else 0 (the caller
     then finds out which aircraft failed and how). Flying: lat, lon, h, vt, phi, theta and p
@@ -77,3 +74,12 @@ def publish_kernel(raw, origin, frozen, position, velocity, airspeed):  # pragma
         if not (flying or frozen[k]):
             every = 0
     return every
+
+
+KERNEL_SET.unbind(globals())
+
+
+def __getattr__(name: str) -> Any:
+    """``publish_kernel``, compiled or interpreted as :func:`testbed.arrays.kernel_execution`
+    says, on its first access (then a module attribute); AttributeError for anything else."""
+    return KERNEL_SET.attribute(name)
