@@ -133,14 +133,19 @@ def velocity_frames_and_speeds(velocity: Array) -> tuple[Array, Array]:
     velocity = np.asarray(velocity, dtype=float)
     if _KERNEL is None or velocity.ndim != 2 or velocity.shape[1] != 3:
         return velocity_frames_reference(velocity), row_norms(velocity)
-    kernel = _KERNEL[0] or _load_kernel()
+    kernel = _KERNEL[0] or load_kernel()
     n = len(velocity)
     R, speed = np.empty((n, 3, 3)), np.empty(n)
     kernel(velocity, R, speed)
     return R, speed
 
 
-def _load_kernel():
+def load_kernel():
+    """The velocity-frames kernel, loaded (or compiled) now if it is not yet: its first use
+    loads it otherwise, which a real-time caller (``testbed companion``) cannot afford inside a
+    control period. None when :func:`velocity_frames` uses the numpy reference."""
+    if _KERNEL is None:
+        return None
     from testbed.loop_kernels import velocity_frames_kernel  # numba: imported on first use
 
     _KERNEL[0] = velocity_frames_kernel

@@ -82,16 +82,6 @@ def own_and_leader() -> tuple[TiltedVehicle, TiltedVehicle]:
     return own, leader
 
 
-@pytest.fixture(scope="module", autouse=True)
-def kernels_loaded() -> None:
-    """The two compiled kernels a companion's first control period loads (the law's and the
-    velocity frames'), loaded before its flight: with numba's cache cold (a fresh clone) they
-    compile for about 8 s inside that period, the vehicle's stamps queue unread meanwhile and
-    the companion stops safe ("sent no state for 17 s"), which is not what this file tests."""
-    from testbed.formation.law_kernel import evaluate_kernel  # noqa: F401
-    from testbed.loop_kernels import velocity_frames_kernel  # noqa: F401
-
-
 @pytest.fixture()
 def fed(monkeypatch: pytest.MonkeyPatch) -> list[tuple[float, np.ndarray, np.ndarray]]:
     """Every (step time s, phi_hat, theta_hat) either middle loop was stepped with, in this

@@ -94,6 +94,18 @@ def sensing_links(graph: Any) -> list[tuple[int, int]]:
     return links + [(n, i) for i in range(n)]
 
 
+def load_kernels() -> None:
+    """Load (or compile) now the kernels the stack's blocks would load on their first use: the
+    law's and the velocity frames' (the others load when their blocks are built). Inside the
+    first control period a cold numba cache (a fresh install) compiles for seconds, the
+    vehicles' stamps queue unread meanwhile and the companion stops safe ("sent no state")."""
+    from testbed import so_m
+    from testbed.formation import law_kernel
+
+    law_kernel.KERNEL_SET.attribute("evaluate_kernel")
+    so_m.load_kernel()
+
+
 class ControllerStack:
     """Sensing, law and middle loop for every follower of a built scenario (module doc)."""
 
@@ -155,6 +167,7 @@ class ControllerStack:
         self.stale_leader_steps = 0  # (step, follower) pairs with leader data past stale_after
         self._leader_stale_after = math.inf if net is None else float(net.leader_stale_after_s)
         self.own(range(n))
+        load_kernels()
 
     def own(self, followers: Any) -> None:
         """The followers this process drives (the counts of stale data cover only them)."""
