@@ -20,7 +20,10 @@ class Recorder:
     With ``keep_series`` False only what the summary needs is kept (error norms, speeds, and
     the true positions q_i and q_g of the safety figures, :func:`testbed.metrics.safety_metrics`).
     ``columns``: the ``columns.<block>`` entries (:func:`testbed.bus.columns`) whose per-agent
-    series join the time series, in the order of the blocks that write them.
+    series join the time series, in the order of the blocks that write them. Their values are
+    copied at each sample, so a block may hand over new arrays or views of values nobody writes
+    afterwards (the fleet state is new at every publish) without copying them itself; never an
+    array it writes in place later.
     """
 
     name = "recorder"
@@ -108,11 +111,15 @@ class Recorder:
         self.q_g[k] = q_g
         if law is not None:
             self.s_d[k] = law.s_d
+        extra, get = self.extra, bus.get
         for entry in self.columns:
-            for name, value in bus.get(entry, {}).items():
-                column = self.extra.get(name)
+            values = get(entry)
+            if not values:
+                continue
+            for name, value in values.items():
+                column = extra.get(name)
                 if column is None:
-                    column = self.extra[name] = np.full((len(self.t), len(self.d)), np.nan)
+                    column = extra[name] = np.full((len(self.t), len(self.d)), np.nan)
                 column[k] = value
         if self.keep_series:
             self.q_des[k] = q_des

@@ -46,24 +46,30 @@ class RcFrames:
 
     def update(self, bus: Bus) -> bool:
         """Decode frames that are new since the last call (each frame once); True if any."""
-        lists = tuple(bus.get(key) for key in self.frame_keys)
-        if any(x is None for x in lists) or (
+        get = bus.get
+        lists = tuple([get(key) for key in self.frame_keys])
+        if any([x is None for x in lists]) or (
             self._last_frames is not None
-            and all(a is b for a, b in zip(lists, self._last_frames, strict=True))
+            and all([a is b for a, b in zip(lists, self._last_frames, strict=True)])
         ):
             return False
         self._last_frames = lists
         frames = [f for x in lists for f in x]
+        pwm, decoders = self.pwm, self.decoders
         for k, frame in enumerate(frames):
             if frame is None:
                 continue
             try:
-                msg = self.decoders[k].decode(frame)
+                msg = decoders[k].decode(frame)
             except MalformedFrameError:
                 continue
-            for c, value in enumerate((msg.roll_pwm, msg.pitch_pwm, msg.throttle_pwm)):
+            roll, pitch, throttle = msg.roll_pwm, msg.pitch_pwm, msg.throttle_pwm
+            if roll is not None and pitch is not None and throttle is not None:
+                pwm[k] = (roll, pitch, throttle)  # one row (ints: exact as float64)
+                continue
+            for c, value in enumerate((roll, pitch, throttle)):
                 if value is not None:
-                    self.pwm[k, c] = value
+                    pwm[k, c] = value
         return True
 
     @property

@@ -47,14 +47,19 @@ class LeaderGuidanceParams:
     speed_ki: float = 0.04
 
 
-def _l1_accel(p: LeaderGuidanceParams, pos: Array, vel: Array, a: Array, track: Array) -> float:
-    """Waypoint-mode a_lat (m/s^2) for the line through ``a`` along unit ``track`` (north-east)."""
-    vg = max(float(np.hypot(*vel)), 0.1)
+def _l1_accel(p: LeaderGuidanceParams, pos: Array, vel: Array, a: Array, track: Array,
+              vg: float | None = None, d: Array | None = None) -> float:  # fmt: skip
+    """Waypoint-mode a_lat (m/s^2) for the line through ``a`` along unit ``track`` (north-east).
+    ``vg`` (the ground speed max(|vel|, 0.1), m/s) and ``d`` (pos - a, m): when the caller has
+    them already."""
+    if vg is None:
+        vg = max(float(np.hypot(*vel)), 0.1)
     zeta, period = p.NAVL1_DAMPING, p.NAVL1_PERIOD
     l1 = zeta * period * vg / math.pi
     # ArduPlane's 2-D cross products in (north, east): x % y = x_n y_e - x_e y_n; the
     # cross-track error is positive to the left of the track, and a_lat > 0 turns right
-    d = pos - a
+    if d is None:
+        d = pos - a
     xtrack = float(d[0] * track[1] - d[1] * track[0])
     eta2 = math.atan2(vel[0] * track[1] - vel[1] * track[0], float(np.dot(vel, track)))
     eta1 = math.asin(max(-0.7071, min(0.7071, xtrack / max(l1, 0.1))))
@@ -89,10 +94,11 @@ class WaypointL1:
         legs = self._legs
         for _ in range(len(legs)):  # skip legs already within the turn distance
             a, length, track = legs[self.segment % len(legs)] or self._leg(self.segment % len(legs))
-            if length - float(np.dot(pos - a, track)) >= l1:
+            d = pos - a
+            if length - float(np.dot(d, track)) >= l1:
                 break
             self.segment += 1
-        return _l1_accel(self.p, pos, vel, a, track)
+        return _l1_accel(self.p, pos, vel, a, track, vg, d)
 
 
 class PathL1:
@@ -199,7 +205,7 @@ class LeaderGuidance:
         a_lat = self.lateral.accel(position[:2], velocity[:2])
         cos_t = math.cos(max(-1.047, min(1.047, theta)))
         roll = max(-p.roll_limit_rad, min(p.roll_limit_rad, math.atan(a_lat / (G * cos_t))))
-        h, h_dot = -position[2], -velocity[2]
+        h, h_dot = -float(position[2]), -float(velocity[2])  # (the same IEEE operations)
         pitch = self.trim_pitch + p.k_h * (self.altitude_m - h) - p.k_hdot * h_dot
         pitch = max(-p.pitch_limit_rad, min(p.pitch_limit_rad, pitch))
         thr = float(self.speed.step(self.airspeed_mps - airspeed, self.trim_throttle)[0])

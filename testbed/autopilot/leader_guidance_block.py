@@ -38,7 +38,8 @@ class LeaderGuidanceBlock:
         )  # fmt: skip
         p = self.params
         bus[keys.LEADER_GUIDANCE] = targets = (float(roll), float(pitch), float(thr))
-        if not all(math.isfinite(x) for x in targets):
+        isfinite = math.isfinite
+        if not (isfinite(targets[0]) and isfinite(targets[1]) and isfinite(targets[2])):
             bus[keys.RC_FRAMES_LEADER] = [None]  # nothing to encode; the loop ends the run
             return None
         pwm = [round(x) for x in (scalar_roll_pwm(roll, p), scalar_pitch_pwm(pitch, p),

@@ -203,10 +203,10 @@ class MiddleLoop:
                 deriv[:] = pid.deriv
             if pid.prev_error is None:
                 state[k, 3, 0:1] = 0.0
-            else:
-                if pid.prev_error is not prev:
-                    prev[:] = pid.prev_error
+            elif pid.prev_error is not prev:
+                prev[:] = pid.prev_error
                 state[k, 3, 0:1] = 1.0
+            # (else the PID holds the views the kernel left, which set the flag to 1)
         n = self.n
         targets = np.empty((4, n))
         pwm = np.empty((n, 3))

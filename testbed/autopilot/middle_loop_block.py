@@ -49,8 +49,10 @@ class MiddleLoopBlock:
         bus[keys.RC_FRAMES] = out.frames
         bus[keys.MIDDLE_LOOP] = out
         extra = bus[keys.columns(self.name)] = self._columns
-        extra["roll_cmd_rad"] = out.roll_target.copy()
-        extra["pitch_cmd_rad"] = out.pitch_target.copy()
-        extra["throttle_cmd"] = out.throttle.copy()
-        extra["airspeed_demand_mps"] = out.airspeed_demand.copy()
+        # the middle loop's outputs are new arrays every step, never written to afterwards (the
+        # recorder copies the columns' values): no copies
+        extra["roll_cmd_rad"] = out.roll_target
+        extra["pitch_cmd_rad"] = out.pitch_target
+        extra["throttle_cmd"] = out.throttle
+        extra["airspeed_demand_mps"] = out.airspeed_demand
         return None

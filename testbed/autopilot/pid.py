@@ -74,6 +74,7 @@ class PID:
         self.deriv = np.zeros(n)
         self.prev_error: Array | None = None
         self.alpha_d = self.dt / (self.dt + gains.tau_d)  # backward-Euler low-pass coefficient
+        self._float_gains: tuple | None = None  # (g, kp, ki, kd, lo, hi) as floats, once per g
 
     def reset(self) -> None:
         """Zero the integrator, the derivative filter and the error history."""
@@ -93,8 +94,11 @@ class PID:
     def _step_scalars(self, errors: list[float], ffs: list[float]) -> Array:
         """:meth:`step_reference` in Python floats, the same operations in the same order."""
         g = self.g
-        kp, ki, kd, lo, hi, dt = float(g.kp), float(g.ki), float(g.kd), g.lo, g.hi, self.dt
-        lo, hi = float(lo), float(hi)
+        if self._float_gains is None or self._float_gains[0] is not g:  # (g may be replaced)
+            self._float_gains = (g, float(g.kp), float(g.ki), float(g.kd), float(g.lo),
+                                 float(g.hi))  # fmt: skip
+        _, kp, ki, kd, lo, hi = self._float_gains
+        dt = self.dt
         integral, deriv = self.integral.tolist(), self.deriv.tolist()
         prev = None if self.prev_error is None else self.prev_error.tolist()
         out = []

@@ -40,7 +40,9 @@ from testbed import bus as keys
 from testbed.arrays import row_norms, use_kernels
 from testbed.environment.network import NeighbourTable, Network, StateSample
 from testbed.environment.sensors import AirspeedSensor, GpsReceiver, StateEstimator
+from testbed.environment.sensors.airspeed import SCALAR_SENSORS
 from testbed.formation import AgentStates, Graph, LeaderSignals, NeighbourData
+from testbed.formation.law import frozen_from
 from testbed.leaders import VirtualLeader
 from testbed.leaders.estimator import LeaderEstimatorBank
 from testbed.metrics import rms
@@ -54,11 +56,20 @@ def isa_density(altitude_m: Array) -> Array:
     """ISA troposphere air density (kg/m^3) at geometric altitude (m ASL); standard day."""
     h = np.asarray(altitude_m, dtype=float)
     if h.ndim == 1 and len(h) <= _SCALAR_NODES:  # a few aircraft: the same in Python floats
-        bases = [1.0 - 2.25577e-5 * a for a in h.tolist()]
-        if all(b > 0.0 for b in bases):  # (numpy's power of a negative base is NaN, Python's
-            # complex: that case, 44 km up, takes numpy)
-            return np.array([1.225 * b**4.25588 for b in bases])
+        rho = _isa_density_floats(h.tolist())
+        if rho is not None:
+            return np.array(rho)
     return 1.225 * np.power(1.0 - 2.25577e-5 * h, 4.25588)
+
+
+def _isa_density_floats(altitude_m: list[float]) -> list[float] | None:
+    """:func:`isa_density` of Python floats, or None where a base is not positive (numpy's
+    power of a negative base is NaN, Python's complex: that case, 44 km up, takes numpy)."""
+    bases = [1.0 - 2.25577e-5 * a for a in altitude_m]
+    for b in bases:
+        if not b > 0.0:
+            return None
+    return [1.225 * b**4.25588 for b in bases]
 
 
 _SCALAR_NODES = 8
@@ -160,7 +171,7 @@ class StateSource:
             if self.receiver is None:
                 est_pos, est_vel = pos, vel
             else:
-                fix = self.receiver.latest(tick)
+                fix = self.receiver.latest_shared(tick)  # read here only, never kept
                 if self.ins and self.gps is not None:
                     est_pos, est_vel = self._ins(t, fix, pos, vel)
                 else:
@@ -180,15 +191,18 @@ class StateSource:
         estimate drifts at the last fix's velocity error."""
         valid = fix.valid
         t_fix = fix.t_fix_s
-        new = valid & (t_fix != self._err_t)
-        if new.any():  # new fixes: their errors against the truth at their epochs (one epoch
-            # for all nodes but after an outage or at the start), in ascending order
-            for epoch in sorted(set(t_fix[new].tolist())):
-                rows = new & (t_fix == epoch)
-                at_pos, at_vel = self.gps.history[round(epoch * self.gps.physics_hz)]
-                self._err_pos[rows] = fix.position[rows] - at_pos[rows]
-                self._err_vel[rows] = fix.velocity[rows] - at_vel[rows]
-            self._err_t[new] = t_fix[new]
+        if len(t_fix) <= _SCALAR_NODES:  # a few nodes: find the new fixes in Python
+            self._new_errors_scalar(fix)
+        else:
+            new = valid & (t_fix != self._err_t)
+            if new.any():  # new fixes: their errors against the truth at their epochs (one
+                # epoch for all nodes but after an outage or at the start), in ascending order
+                for epoch in sorted(set(t_fix[new].tolist())):
+                    rows = new & (t_fix == epoch)
+                    at_pos, at_vel = self.gps.history[round(epoch * self.gps.physics_hz)]
+                    self._err_pos[rows] = fix.position[rows] - at_pos[rows]
+                    self._err_vel[rows] = fix.velocity[rows] - at_vel[rows]
+                self._err_t[new] = t_fix[new]
         if self.kernel:
             est_pos, est_vel = np.empty(pos.shape), np.empty(vel.shape)
             args = (pos, vel, t, t_fix, valid, self._err_pos, self._err_vel, est_pos, est_vel)
@@ -203,6 +217,26 @@ class StateSource:
             est_pos[valid] = pos[valid] + (self._err_pos[valid] + self._err_vel[valid] * age)
             est_vel[valid] = vel[valid] + self._err_vel[valid]
         return est_pos, est_vel
+
+    def _new_errors_scalar(self, fix) -> None:
+        """The new fixes' errors as :meth:`_ins` finds them with numpy (the same rows, epochs
+        and subtractions), the search in Python floats; the rows of one epoch that is every
+        node's (the usual case) are subtracted as whole arrays."""
+        t_fix = fix.t_fix_s.tolist()
+        held, valid = self._err_t.tolist(), fix.valid.tolist()
+        new = [k for k, tf in enumerate(t_fix) if valid[k] and tf != held[k]]
+        if not new:
+            return
+        for epoch in sorted({t_fix[k] for k in new}):
+            rows = [k for k in new if t_fix[k] == epoch]
+            at_pos, at_vel = self.gps.history[round(epoch * self.gps.physics_hz)]
+            if len(rows) == len(t_fix):
+                self._err_pos[:] = fix.position - at_pos
+                self._err_vel[:] = fix.velocity - at_vel
+            else:
+                self._err_pos[rows] = fix.position[rows] - at_pos[rows]
+                self._err_vel[rows] = fix.velocity[rows] - at_vel[rows]
+        self._err_t[new] = [t_fix[k] for k in new]
 
 
 class GpsBlock:
@@ -282,14 +316,21 @@ class BroadcastBlock:
         radio = self.radio
         positions = true_pos if radio.needs_positions else None
         pos_l, vel_l, euler_l = est_pos.tolist(), est_vel.tolist(), euler.tolist()
-        encode, send, sent = radio.encode, radio.network.send, radio.broadcasts
+        encode, send = radio.encode, radio.network.send
         isfinite = math.isfinite
-        for k, (p, v) in enumerate(zip(pos_l, vel_l, strict=True)):
-            if not (isfinite(p[0]) and isfinite(p[1]) and isfinite(p[2]) and isfinite(v[0])
-                    and isfinite(v[1]) and isfinite(v[2])):  # fmt: skip
-                continue  # no estimate: nothing to broadcast
-            send(tick, k, encode(k + 1, t, p, v, euler_l[k]), positions)
-            sent[k] += 1
+        sent: list[int] = []  # the nodes that broadcast, counted at once (one numpy call)
+        try:
+            for k, (p, v) in enumerate(zip(pos_l, vel_l, strict=True)):
+                if not (isfinite(p[0]) and isfinite(p[1]) and isfinite(p[2]) and isfinite(v[0])
+                        and isfinite(v[1]) and isfinite(v[2])):  # fmt: skip
+                    continue  # no estimate: nothing to broadcast
+                send(tick, k, encode(k + 1, t, p, v, euler_l[k]), positions)
+                sent.append(k)
+        finally:  # (what was sent before an error is counted)
+            if len(sent) == len(radio.broadcasts):
+                radio.broadcasts += 1
+            elif sent:
+                radio.broadcasts[sent] += 1
         return None
 
 
@@ -440,11 +481,17 @@ class EnvironmentSensingBlock:
 
     def step(self, tick: int, t: float, bus: Bus) -> str | None:
         radio, n = self.radio, self.n
-        received, update, decode = self.received, self.table.update, radio.decode
-        for receiver, _sender, payload in radio.network.deliver(tick):
-            received[receiver] += 1
-            for sample in decode(payload):
-                update(receiver, sample, t)
+        update, decode = self.table.update, radio.decode
+        arrived = radio.network.deliver(tick)
+        if arrived:
+            counts = [0] * len(self.received)  # packets per receiving node, added at once
+            try:
+                for receiver, _sender, payload in arrived:
+                    counts[receiver] += 1
+                    for sample in decode(payload):
+                        update(receiver, sample, t)
+            finally:  # (what arrived before an error is counted)
+                self.received += counts
         est_pos, est_vel, _, true_pos, _ = self.source.at(tick, t, bus)
         q, q_dot = est_pos[:n], est_vel[:n]
         if self.use_velocity_frames:  # aircraft: course angles from the velocity (Sec. VI)
@@ -454,7 +501,7 @@ class EnvironmentSensingBlock:
             R = bus[keys.AGENTS].R
         agents = bus.get(keys.AGENTS)
         v = agents.v if agents is not None else np.tile(np.eye(3)[0], (n, 1))
-        own = AgentStates(q=q, q_dot=q_dot, s=s, R=R, v=v)
+        own = frozen_from(AgentStates, q=q, q_dot=q_dot, s=s, R=R, v=v)
         if self.leader_truth:
             leader = LeaderSignals.broadcast(n, *bus[keys.LEADER])
             self.leader_age = np.zeros(n)
@@ -465,12 +512,19 @@ class EnvironmentSensingBlock:
         bus[keys.SENSED_NEIGHBOURS] = self._neighbours(t, own, leader)
         if self.airspeed is not None:
             st = bus[keys.AIRCRAFT]
-            alt = self.origin_alt_m - st.position_m[:n, 2]
-            airspeed = self.airspeed.measure(st.airspeed_mps[:n], isa_density(alt))
+            rho = None
+            if n <= _SCALAR_NODES and n <= SCALAR_SENSORS:  # in Python floats, the same bits
+                origin_alt = self.origin_alt_m
+                rho = _isa_density_floats([origin_alt - z for z in st.position_m[:n, 2].tolist()])
+            if rho is not None:
+                airspeed = self.airspeed.measure_floats(st.airspeed_mps[:n].tolist(), rho)
+            else:
+                alt = self.origin_alt_m - st.position_m[:n, 2]
+                airspeed = self.airspeed.measure(st.airspeed_mps[:n], isa_density(alt))
             bus[keys.ESTIMATE_AIRSPEED] = airspeed
         bus[keys.RECORD_EDGE_AGE] = self.edge_age
         extra = bus[keys.columns(self.name)] = self._columns
-        extra["leader_age_s"] = self.leader_age.copy()
+        extra["leader_age_s"] = self.leader_age  # a new array every step (never written to)
         extra["packets_received"] = self.received[:n].astype(float)
         sent = self.radio.broadcasts.tolist()
         extra["packets_sent_to"] = np.array([float(sum([sent[j] for j in senders]))
@@ -556,9 +610,12 @@ class EnvironmentSensingBlock:
         if flags < 0:
             raise RuntimeError(f"leader estimate: the kernel's shapes do not fit n = {n}")
         self.leader_age = snap_age
-        signals = [vectors[0], vectors[1], vectors[2], frames[0], frames[1], frames[2]]
         if flags == 0:  # no stale row, none that never heard the leader
-            return LeaderSignals(*signals)
+            return frozen_from(
+                LeaderSignals, q_g=vectors[0], q_g_dot=vectors[1], q_g_ddot=vectors[2],
+                R_g=frames[0], R_g_dot=frames[1], R_g_ddot=frames[2],
+            )  # fmt: skip
+        signals = [vectors[0], vectors[1], vectors[2], frames[0], frames[1], frames[2]]
         return self._leader_replacements(signals, age, own)
 
     def _leader_reference(self, t: float, own: AgentStates) -> LeaderSignals:
@@ -630,7 +687,7 @@ class EnvironmentSensingBlock:
             q_dot_j = q_dot_j.copy()
             q_j[bad] = own.q[i] - np.einsum("eab,eb->ea", leader.R_g[i], d_ij)
             q_dot_j[bad] = own.q_dot[i] - np.einsum("eab,eb->ea", leader.R_g_dot[i], d_ij)
-        return NeighbourData(q_j, q_dot_j)
+        return frozen_from(NeighbourData, q=q_j, q_dot=q_dot_j)
 
 
 class IdealSensingBlock:

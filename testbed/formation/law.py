@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,6 +35,7 @@ from testbed.formation.graph import Graph
 from testbed.formation.saturation import rho, rho_prime_apply
 
 Array = NDArray[np.float64]
+_T = TypeVar("_T")
 
 BACKENDS = ("kernel", "numpy")
 #: the default implementation of :meth:`FormationLaw.evaluate` (``TESTBED_LAW``, else the kernel)
@@ -151,6 +153,16 @@ class LawOutput:
     b_d: Array
     outside_limits: NDArray[np.bool_]
     a1_violated: NDArray[np.bool_]
+
+
+def frozen_from(cls: type[_T], **values: object) -> _T:
+    """An instance of the frozen dataclass ``cls`` (one without ``__post_init__``, such as
+    :class:`AgentStates` or :class:`LawOutput`) with every field given in ``values``, set at once
+    (its ``__init__`` sets them one by one through ``object.__setattr__``, a few times slower):
+    the per-period constructor of the loop's blocks, which pass every field."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(values)
+    return obj
 
 
 def position_error(q: Array, q_g: Array, R_g: Array, d: Array) -> Array:
@@ -332,7 +344,7 @@ class FormationLaw:
         """The compiled kernel and its fixed arguments: nu1, nu2, the per-agent constants (gains,
         clamp limits, offsets: columns ``law_kernel.PER_AGENT``, alpha, d), the directed edges
         (receiver, neighbour) and their beta."""
-        from testbed.formation.law_kernel import evaluate_kernel  # numba: imported on first use
+        from testbed.formation.law_kernel import evaluate_kernel  # loaded on first use
 
         g, (n, m) = self.gains, self.d.shape
         columns = (
@@ -386,7 +398,8 @@ class FormationLaw:
                 f"for n = {n} agents, m = {m}, {len(self.graph.receiver)} directed edges"
             )
         zeta, p_d, p_d_dot, b_d, s_d, s_d_dot, u, Omega, outside, a1_violated = out
-        return LawOutput(
+        return frozen_from(
+            LawOutput,
             zeta=zeta,
             p_d=p_d,
             s_d=s_d,

@@ -34,6 +34,7 @@ class LeaderEstimator:
         self.T = float(period_s)
         self.tau = float(tau_s)
         self.a = self.T / (self.T + tau_s)  # backward-Euler first-order low-pass
+        self._dt = np.empty(1)  # the time since the previous sample, handed to the bank
         self._v = None
         self._R = None
         self._R_dot_raw = None
@@ -53,8 +54,10 @@ class LeaderEstimator:
         if bank is None:
             return self.update_reference(q_g, q_g_dot, dt)
         d = self.T if dt is None else float(dt)  # the nominal period where none is given
+        dts = self._dt
+        dts[0] = d  # (an input of the update only: the bank keeps no reference to it)
         bank.update(_ROW_0, np.asarray(q_g, dtype=float)[None],
-                    np.asarray(q_g_dot, dtype=float)[None], np.array([d]))  # fmt: skip
+                    np.asarray(q_g_dot, dtype=float)[None], dts)  # fmt: skip
         out = (bank.q_g[0].copy(), bank.q_g_dot[0].copy(), bank.q_g_ddot[0].copy(),
                bank.R_g[0].copy(), bank.R_g_dot[0].copy(), bank.R_g_ddot[0].copy())  # fmt: skip
         self._v, self._R = out[1], out[3]

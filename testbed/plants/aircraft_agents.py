@@ -12,10 +12,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from testbed import bus as keys
-from testbed.arrays import row_norms
 from testbed.formation import AgentStates
+from testbed.formation.law import frozen_from
 from testbed.sim import Bus
-from testbed.so_m import velocity_frames
+from testbed.so_m import velocity_frames_and_speeds
 
 Array = NDArray[np.float64]
 
@@ -43,14 +43,15 @@ class AircraftAgentsBlock:
         st = bus[keys.AIRCRAFT]
         n = self.n
         v = st.velocity_mps[:n]
+        R, s = velocity_frames_and_speeds(v)  # (velocity_frames, row_norms): the same bits
         e1 = np.zeros((n, 3))
         e1[:, 0] = 1.0
-        bus[keys.AGENTS] = AgentStates(
-            q=st.position_m[:n], q_dot=v, s=row_norms(v), R=velocity_frames(v), v=e1
-        )
+        bus[keys.AGENTS] = frozen_from(AgentStates, q=st.position_m[:n], q_dot=v, s=s, R=R, v=e1)
         extra = bus[keys.columns(self.name)] = self._columns
-        extra["roll_rad"], extra["pitch_rad"], extra["yaw_rad"] = st.euler_rad[:n].T.copy()
-        extra["airspeed_mps"] = st.airspeed_mps[:n].copy()
+        # views of the fleet state, which is new at every publish and never written to (the
+        # recorder copies the columns' values)
+        extra["roll_rad"], extra["pitch_rad"], extra["yaw_rad"] = st.euler_rad[:n].T
+        extra["airspeed_mps"] = st.airspeed_mps[:n]
         if self.flying_leader:  # a flying leader is the last aircraft
             bus[keys.RECORD_LEADER_EULER] = st.euler_rad[-1].copy()
         return None

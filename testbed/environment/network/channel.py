@@ -277,24 +277,34 @@ class _Link:
     # hour of the paper scenario, found by the soak script)
     delays: array = field(default_factory=lambda: array("i"))
 
+    def __post_init__(self) -> None:
+        # the chain's per-packet probabilities, computed once (the same expressions as
+        # LinkParams.ge_r / ge_p, so the same values)
+        p = self.params
+        self._ge = None if p.burst is None else (p.ge_r, p.ge_p)
+        self._rows: list[list[float]] = self.uniforms.tolist()
+
     def draws(self) -> list[float]:
-        if self.next_row >= len(self.uniforms):
+        """This packet's :data:`DRAWS_PER_PACKET` uniforms (a block of :data:`_BLOCK` rows is
+        drawn at once and kept as Python floats: the same values as row by row)."""
+        if self.next_row >= len(self._rows):
             self.uniforms = self.rng.random((_BLOCK, DRAWS_PER_PACKET))
+            self._rows = self.uniforms.tolist()
             self.next_row = 0
-        row = self.uniforms[self.next_row].tolist()
+        row = self._rows[self.next_row]
         self.next_row += 1
         return row
 
     def channel_lost(self, u: float) -> bool:
-        p = self.params
-        if p.burst is None:
-            return u < p.loss
+        ge = self._ge
+        if ge is None:
+            return u < self.params.loss
         if self.bad is None:
-            self.bad = u < p.loss  # stationary P(Bad) = loss
+            self.bad = u < self.params.loss  # stationary P(Bad) = loss
         elif self.bad:
-            self.bad = u >= p.ge_r  # stays Bad with probability 1 - r
+            self.bad = u >= ge[0]  # stays Bad with probability 1 - r
         else:
-            self.bad = u < p.ge_p
+            self.bad = u < ge[1]
         return self.bad
 
 
@@ -353,6 +363,7 @@ class Network:
             _Link(s, r, p, g) for (s, r), p, g in zip(pairs, per_link, rng_list, strict=True)
         ]
         self._down = np.zeros(len(pairs), dtype=bool)  # links in a blackout (set_down)
+        self._down_list = self._down.tolist()  # the same, read per packet
         self._outgoing: list[list[int]] = [[] for _ in range(self.n_nodes)]
         for k, (s, _r) in enumerate(pairs):
             self._outgoing[s].append(k)
@@ -373,6 +384,7 @@ class Network:
         usual, so the draws after the blackout are those of a run without it."""
         if link_mask is None:
             self._down = np.zeros(len(self._links), dtype=bool)
+            self._down_list = self._down.tolist()
             return
         mask = np.asarray(link_mask)
         if mask.shape != (len(self._links),) or mask.dtype != np.bool_:
@@ -381,6 +393,7 @@ class Network:
                 f"got {mask.dtype} {mask.shape}"
             )
         self._down = mask.copy()
+        self._down_list = self._down.tolist()
 
     @property
     def down(self) -> NDArray[np.bool_]:
@@ -393,6 +406,9 @@ class Network:
         return len(self._heap)
 
     def _tick(self, tick: int, what: str) -> int:
+        if type(tick) is int and tick >= self._now >= 0:  # the usual case: a plain int, on time
+            self._now = tick
+            return tick
         if isinstance(tick, bool) or not isinstance(tick, int | np.integer) or tick < 0:
             raise ValueError(f"{what}: tick must be an int >= 0, got {tick!r}")
         if tick < self._now:
@@ -419,9 +435,10 @@ class Network:
         tick = self._tick(tick, "send")
         if not 0 <= sender < self.n_nodes:
             raise ValueError(f"send: sender {sender} outside 0..{self.n_nodes - 1}")
-        if not isinstance(payload, bytes | bytearray):
-            raise ValueError(f"send: payload must be bytes, got {type(payload).__name__}")
-        payload = bytes(payload)
+        if type(payload) is not bytes:
+            if not isinstance(payload, bytes | bytearray):
+                raise ValueError(f"send: payload must be bytes, got {type(payload).__name__}")
+            payload = bytes(payload)
         positions = None
         if positions_ned_m is not None:
             positions = np.asarray(positions_ned_m, dtype=np.float64)
@@ -439,7 +456,7 @@ class Network:
         u = link.draws()
         link.sent += 1
         lost = link.channel_lost(u[_U_LOSS])
-        if self._down[k]:
+        if self._down_list[k]:
             link.lost += 1
             link.lost_blackout += 1
             return
@@ -463,10 +480,12 @@ class Network:
             jitter_ms = 2.0 * p.jitter_ms * u[_U_JITTER]
         delay_ticks = math.floor((p.latency_ms + jitter_ms) * 1e-3 * self.physics_hz + 0.5)
         due = tick + delay_ticks
-        if not p.reorder:
-            due = max(due, link.last_due)
-        link.last_due = max(link.last_due, due)
-        self._push(due, k, tick, False, payload)
+        if not p.reorder and due < link.last_due:
+            due = link.last_due
+        if due > link.last_due:
+            link.last_due = due
+        heapq.heappush(self._heap, (due, self._order, k, tick, False, payload))  # as _push
+        self._order += 1
         if u[_U_DUP] < p.duplicate:
             copy_due = (
                 due + 1 + min(int(u[_U_LAG] * p.duplicate_lag_ticks), p.duplicate_lag_ticks - 1)
@@ -479,9 +498,12 @@ class Network:
         tick = self._tick(tick, "deliver")
         out: list[tuple[int, int, bytes]] = []
         heap = self._heap
+        if not heap or heap[0][0] > tick:
+            return out
+        links, pop = self._links, heapq.heappop
         while heap and heap[0][0] <= tick:
-            due, _order, k, sent_tick, copy, payload = heapq.heappop(heap)
-            link = self._links[k]
+            due, _order, k, sent_tick, copy, payload = pop(heap)
+            link = links[k]
             if copy:
                 link.duplicated += 1
             else:

@@ -382,14 +382,11 @@ class StateCodec:
         # One read-only array holds the nine values; the sample's arrays are views of it.
         values = np.array((north, east, -rel_mm / 1000.0, v_cm[0] / 100.0, v_cm[1] / 100.0,
                            v_cm[2] / 100.0, *euler))  # fmt: skip
-        values.flags.writeable = False
+        values.setflags(write=False)
         sample = object.__new__(StateSample)
-        put = object.__setattr__
-        put(sample, "sender", sender)
-        put(sample, "t_send_s", t_ms / 1000.0)
-        put(sample, "position_ned_m", values[0:3])
-        put(sample, "velocity_ned_mps", values[3:6])
-        put(sample, "euler_rad", values[6:9])
+        # the frozen dataclass's fields set at once (object.__setattr__ one by one is slower)
+        sample.__dict__.update(sender=sender, t_send_s=t_ms / 1000.0, position_ned_m=values[0:3],
+                               velocity_ned_mps=values[3:6], euler_rad=values[6:9])  # fmt: skip
         return sample
 
 

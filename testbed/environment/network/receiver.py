@@ -133,25 +133,29 @@ class NeighbourTable:
 
     def update(self, receiver: int, sample: StateSample, t_receive_s: float) -> bool:
         """Offer ``sample`` (received at ``t_receive_s``, s) to ``receiver``; True if kept."""
-        i = self._check_receiver(receiver)
+        i = receiver if type(receiver) is int else self._check_receiver(receiver)
+        if not 0 <= i < self.n_receivers:
+            self._check_receiver(receiver)  # raises
         j = sample.sender - self.first_system_id
+        counters = self.counters
         if not 0 <= j < self.n_senders:
-            self.counters.unknown_sender += 1
+            counters.unknown_sender += 1
             return False
         held = self._t_send[i, j]
-        if sample.t_send_s < held:
-            self.counters.stale += 1
+        t_send = sample.t_send_s
+        if t_send < held:
+            counters.stale += 1
             return False
-        if sample.t_send_s == held:
-            self.counters.duplicate += 1
+        if t_send == held:
+            counters.duplicate += 1
             return False
         self._position[i, j] = sample.position_ned_m
         self._velocity[i, j] = sample.velocity_ned_mps
         self._euler[i, j] = sample.euler_rad
-        self._t_send[i, j] = sample.t_send_s
+        self._t_send[i, j] = t_send
         self._t_receive[i, j] = float(t_receive_s)
         self._samples[i][j] = sample
-        self.counters.accepted += 1
+        counters.accepted += 1
         return True
 
     def latest(

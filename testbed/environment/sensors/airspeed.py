@@ -83,6 +83,7 @@ class AirspeedSensor:
         self.n_agents = int(n_agents)
         unit = np.array([r.standard_normal() for r in self._rngs])
         self._offset_pa: Array = params.offset_sigma_pa * unit
+        self._offset_list: list[float] = self._offset_pa.tolist()  # the same, as floats
         self._stream = NormalStream(self._rngs, 1)
 
     @property
@@ -117,13 +118,21 @@ class AirspeedSensor:
 
     def _measure_scalars(self, v: Array, rho: Array) -> Array:
         """:meth:`measure` in Python floats (the same operations in the same order)."""
-        rhos = rho.tolist()
-        if not all(0.0 < r < math.inf for r in rhos):
-            raise ValueError(f"rho must be finite and > 0 kg/m^3, got {rho!r}")
+        return self.measure_floats(v.tolist(), rho.tolist())
+
+    def measure_floats(self, true_airspeed: list[float], rho: list[float]) -> Array:
+        """:meth:`measure` of n Python floats each (true airspeed m/s, density kg/m^3), in
+        Python floats: the same operations in the same order, so the same bits (for a caller
+        that has the values as floats already)."""
+        if len(true_airspeed) != self.n_agents or len(rho) != self.n_agents:
+            raise ValueError(f"true_airspeed and rho must hold {self.n_agents} values each")
+        for r in rho:
+            if not 0.0 < r < math.inf:
+                raise ValueError(f"rho must be finite and > 0 kg/m^3, got {rho!r}")
         sigma = self.params.diff_pressure_sigma_pa
         draws = self._stream.next()[:, 0].tolist()
         out = []
-        for vk, r, offset, z in zip(v.tolist(), rhos, self._offset_pa.tolist(), draws,
+        for vk, r, offset, z in zip(true_airspeed, rho, self._offset_list, draws,
                                     strict=True):  # fmt: skip
             dq = offset + sigma * z
             if dq != 0.0:

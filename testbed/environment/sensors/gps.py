@@ -196,7 +196,8 @@ class GpsParams:
 
 @dataclass(frozen=True)
 class GpsFix:
-    """The newest fix of each agent (arrays owned by this object; the receiver hands out copies).
+    """The newest fix of each agent (:meth:`GpsReceiver.latest` hands out copies, owned by this
+    object; :meth:`GpsReceiver.latest_shared` the receiver's own arrays, to be read at once).
 
     Attributes:
         t_fix_s: (n,) measurement time of the fix, s (the fix describes the state at this time,
@@ -395,7 +396,8 @@ class GpsReceiver:
             gm, w = self._step_epoch()
             position = add_error(pos, gm + self._white_sigma * w[:, 3:6])
             velocity = add_error(vel, self._vel_sigma * w[:, 6:9])
-        fix = _Pending(
+        fix = object.__new__(_Pending)  # the frozen dataclass's fields set at once
+        fix.__dict__.update(
             available_tick=tick + self.latency_ticks,
             t_fix_s=tick / self.physics_hz,
             position=position,
@@ -406,6 +408,18 @@ class GpsReceiver:
 
     def latest(self, tick: int) -> GpsFix:
         """The newest fix of each agent available at ``tick`` (non-decreasing over calls)."""
+        self._take(tick)
+        return GpsFix(self._t_fix.copy(), self._pos.copy(), self._vel.copy(), self._valid.copy())
+
+    def latest_shared(self, tick: int) -> GpsFix:
+        """:meth:`latest` without the copies: the fix holds the receiver's own arrays, which
+        later calls overwrite, so the caller reads it at once and neither keeps nor writes it
+        (the per-tick state estimate does that)."""
+        self._take(tick)
+        return GpsFix(self._t_fix, self._pos, self._vel, self._valid)
+
+    def _take(self, tick: int) -> None:
+        """Take the fixes available at ``tick`` (non-decreasing over calls) as the newest."""
         tick = int(tick)
         if self._last_latest_tick is not None and tick < self._last_latest_tick:
             raise ValueError(f"tick {tick} is before the previous latest() tick")
@@ -422,7 +436,6 @@ class GpsReceiver:
                 np.copyto(self._pos, fix.position, where=m[:, None])
                 np.copyto(self._vel, fix.velocity, where=m[:, None])
                 self._valid |= m
-        return GpsFix(self._t_fix.copy(), self._pos.copy(), self._vel.copy(), self._valid.copy())
 
 
 # ---------------------------------------------------------------------------------------------
