@@ -66,6 +66,21 @@ def test_validate_imports_neither_jsbsim_rerun_pandas_nor_dask(tmp_path):
     assert not (tmp_path / "cache").exists() and not any((tmp_path / "home").iterdir())
 
 
+def test_validate_does_not_load_pymavlinks_dialect(tmp_path):
+    """Its message classes (about 50 ms to import) are needed by the first frame a run packs or
+    parses, not by a scenario: the network codec and the frame layouts load them then."""
+    code = (
+        "import sys\n"
+        "from testbed.cli import main\n"
+        "assert main(['validate', 'paper_2019_rectangle']) == 0\n"
+        "print(sorted(m for m in sys.modules if m.startswith('pymavlink.dialects')))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=_env(tmp_path), check=False, timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.strip().splitlines()[-1] == "[]"
+
+
 def test_the_help_text_names_the_default_scenario():
     from testbed.cli import DEFAULT_SCENARIO_HELP
     from testbed.scenario import DEFAULT_SCENARIO

@@ -49,15 +49,19 @@ import os
 import struct
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink2
+os.environ.setdefault("MAVLINK20", "1")  # before pymavlink's first import (in _new_parser)
 
+from testbed import mavlink_frames
 from testbed.geodesy import GeodeticE7, Origin
-from testbed.mavlink_frames import ATTITUDE, GLOBAL_POSITION_INT, parse_pair
+from testbed.mavlink_frames import parse_pair
+
+if TYPE_CHECKING:
+    from pymavlink.dialects.v20 import common as mavlink2
 
 Array = NDArray[np.float64]
 
@@ -65,8 +69,12 @@ COMPONENT_ID = 1  # MAV_COMP_ID_AUTOPILOT1: the state comes from the aircraft's 
 MAX_SYSTEM_ID = 255  # MAVLink system ids are uint8; 0 is the broadcast address, not a sender
 MAX_TIME_S = (2**32 - 1) / 1000.0  # time_boot_ms is uint32 ms
 INT16_MAX = 32767
-_MSG_GPI = mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
-_MSG_ATT = mavlink2.MAVLINK_MSG_ID_ATTITUDE
+# message ids of MAVLink's common.xml (GLOBAL_POSITION_INT 33, ATTITUDE 30) and pymavlink's id
+# of a chunk it could not parse: constants, so that importing this module (``testbed validate``
+# does, through the scenario's network fields) does not load pymavlink's dialect (~50 ms)
+_MSG_GPI = 33
+_MSG_ATT = 30
+_MSG_BAD_DATA = -1
 
 
 def _vec3(name: str, value: Iterable[float] | Array) -> Array:
@@ -146,6 +154,8 @@ def _wrap_pi(angle: float) -> float:
 
 
 def _new_parser() -> mavlink2.MAVLink:
+    from pymavlink.dialects.v20 import common as mavlink2  # see _MSG_GPI
+
     parser = mavlink2.MAVLink(None)
     parser.robust_parsing = True  # bad data comes back as MAVLink_bad_data, not an exception
     return parser
@@ -185,6 +195,8 @@ class StateCodec:
         self.saturated = 0
         self._seq: dict[int, int] = {}  # per sender: the sequence number of its next frame
         self._parser = _new_parser()
+        # the two layouts (pymavlink's dialect loads here, at a run's assembly, not at import)
+        self._gpi, self._att = mavlink_frames.GLOBAL_POSITION_INT, mavlink_frames.ATTITUDE
         self._geo = GeodeticE7(origin)
         # payload -> the sample decode returns for it (encode_fields_prepared), oldest first
         self._prepared: dict[bytes, StateSample] = {}
@@ -271,9 +283,9 @@ class StateCodec:
                 and -INT16_MAX <= v_cm[2] <= INT16_MAX):  # fmt: skip
             v_cm = (self._velocity_cm(vn), self._velocity_cm(ve), self._velocity_cm(vd))
         yaw_wrapped = _wrap_pi(yaw)
-        first = GLOBAL_POSITION_INT.pack(seq, sender, COMPONENT_ID, (
+        first = self._gpi.pack(seq, sender, COMPONENT_ID, (
             t_ms, lat_e7, lon_e7, alt_mm, rel_mm, *v_cm, hdg))  # fmt: skip
-        second = ATTITUDE.pack((seq + 1) % 256, sender, COMPONENT_ID,
+        second = self._att.pack((seq + 1) % 256, sender, COMPONENT_ID,
                                (t_ms, roll, pitch, yaw_wrapped, 0.0, 0.0, 0.0))  # fmt: skip
         self._seq[sender] = (seq + 2) % 256
         # the angles as the frame carries them: float32, rounded as struct packs them
@@ -317,7 +329,7 @@ class StateCodec:
         order: list[tuple[int, int]] = []
         for msg in self._parse(data):
             msg_id = msg.get_msgId()
-            if msg_id == mavlink2.MAVLINK_MSG_ID_BAD_DATA:
+            if msg_id == _MSG_BAD_DATA:
                 self.counters.bad += 1
                 continue
             if msg_id not in (_MSG_GPI, _MSG_ATT) or msg.get_srcSystem() == 0:
@@ -350,7 +362,7 @@ class StateCodec:
         and time, both valid (:func:`testbed.mavlink_frames.parse_pair`, the checks of ``parse``
         of each frame, about 1 us a frame); None
         for anything else, which takes pymavlink's path (with its counting)."""
-        parsed = parse_pair(data, GLOBAL_POSITION_INT, ATTITUDE)
+        parsed = parse_pair(data, self._gpi, self._att)
         if parsed is None:
             return None
         sender, gpi, att_sender, att = parsed
