@@ -42,7 +42,7 @@ import sys
 import threading
 from collections.abc import Callable
 from types import FunctionType, SimpleNamespace
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -58,6 +58,20 @@ def clamp(x: Array, lo: float | Array, hi: float | Array) -> Array:
 def row_norms(v: Array) -> Array:
     """Euclidean norm of each row of a real (n, k) array, as ``np.linalg.norm(v, axis=1)``."""
     return np.sqrt(np.add.reduce(v * v, axis=1))
+
+
+_T = TypeVar("_T")
+
+
+def frozen_from(cls: type[_T], **values: object) -> _T:
+    """An instance of the frozen dataclass ``cls`` (one without ``__post_init__``, such as
+    ``AgentStates``, ``LawOutput`` or a network ``StateSample``) with every field given in
+    ``values``, set at once (its ``__init__`` sets them one by one through
+    ``object.__setattr__``, a few times slower): the per-period constructor of the loop's
+    blocks, which pass every field."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(values)
+    return obj
 
 
 KERNEL_CHOICES = ("kernel", "numpy")

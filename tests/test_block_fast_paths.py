@@ -5,7 +5,7 @@ numpy code they stand in for.
   Python floats for a few nodes (``sensing._SCALAR_NODES``, ``airspeed.SCALAR_SENSORS``): a
   paper flight with a GNSS outage (one node's fix held, the others new: the partial-row case)
   is run both ways and the recorded series compared bit for bit.
-- The blocks build their frozen dataclasses with :func:`testbed.formation.law.frozen_from`: every
+- The blocks build their frozen dataclasses with :func:`testbed.arrays.frozen_from`: every
   such value on the bus holds exactly its class's fields.
 - :meth:`GpsReceiver.latest_shared` is :meth:`GpsReceiver.latest` without the copies.
 - The broadcast block counts, per node, only the broadcasts it made.

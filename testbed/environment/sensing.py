@@ -37,12 +37,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from testbed import bus as keys
-from testbed.arrays import row_norms, use_kernels
+from testbed.arrays import frozen_from, row_norms, use_kernels
 from testbed.environment.network import NeighbourTable, Network, StateSample
 from testbed.environment.sensors import AirspeedSensor, GpsReceiver, StateEstimator
 from testbed.environment.sensors.airspeed import SCALAR_SENSORS
 from testbed.formation import AgentStates, Graph, LeaderSignals, NeighbourData
-from testbed.formation.law import frozen_from
 from testbed.leaders import VirtualLeader
 from testbed.leaders.estimator import LeaderEstimatorBank
 from testbed.metrics import rms

@@ -24,18 +24,16 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from testbed.arrays import clamp
+from testbed.arrays import clamp, frozen_from
 from testbed.formation.barrier import barrier, barrier_denominator, barrier_dsd
 from testbed.formation.graph import Graph
 from testbed.formation.saturation import rho, rho_prime_apply
 
 Array = NDArray[np.float64]
-_T = TypeVar("_T")
 
 BACKENDS = ("kernel", "numpy")
 #: the default implementation of :meth:`FormationLaw.evaluate` (``TESTBED_LAW``, else the kernel)
@@ -153,16 +151,6 @@ class LawOutput:
     b_d: Array
     outside_limits: NDArray[np.bool_]
     a1_violated: NDArray[np.bool_]
-
-
-def frozen_from(cls: type[_T], **values: object) -> _T:
-    """An instance of the frozen dataclass ``cls`` (one without ``__post_init__``, such as
-    :class:`AgentStates` or :class:`LawOutput`) with every field given in ``values``, set at once
-    (its ``__init__`` sets them one by one through ``object.__setattr__``, a few times slower):
-    the per-period constructor of the loop's blocks, which pass every field."""
-    obj = object.__new__(cls)
-    obj.__dict__.update(values)
-    return obj
 
 
 def position_error(q: Array, q_g: Array, R_g: Array, d: Array) -> Array:

@@ -12,8 +12,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from testbed import bus as keys
+from testbed.arrays import frozen_from
 from testbed.formation import AgentStates
-from testbed.formation.law import frozen_from
 from testbed.sim import Bus
 from testbed.so_m import velocity_frames_and_speeds
 

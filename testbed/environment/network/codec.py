@@ -57,6 +57,7 @@ from numpy.typing import NDArray
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink's first import (in _new_parser)
 
 from testbed import mavlink_frames
+from testbed.arrays import frozen_from
 from testbed.geodesy import GeodeticE7, Origin
 from testbed.mavlink_frames import parse_pair
 
@@ -395,11 +396,9 @@ class StateCodec:
         values = np.array((north, east, -rel_mm / 1000.0, v_cm[0] / 100.0, v_cm[1] / 100.0,
                            v_cm[2] / 100.0, *euler))  # fmt: skip
         values.setflags(write=False)
-        sample = object.__new__(StateSample)
-        # the frozen dataclass's fields set at once (object.__setattr__ one by one is slower)
-        sample.__dict__.update(sender=sender, t_send_s=t_ms / 1000.0, position_ned_m=values[0:3],
-                               velocity_ned_mps=values[3:6], euler_rad=values[6:9])  # fmt: skip
-        return sample
+        return frozen_from(StateSample, sender=sender, t_send_s=t_ms / 1000.0,
+                           position_ned_m=values[0:3], velocity_ned_mps=values[3:6],
+                           euler_rad=values[6:9])  # fmt: skip
 
 
 def _encode_sample(codec: StateCodec | ExactCodec, sample: StateSample) -> bytes:

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from testbed.arrays import use_kernels
+from testbed.arrays import frozen_from, use_kernels
 from testbed.environment.network.codec import StateSample
 
 Array = NDArray[np.float64]
@@ -198,10 +198,8 @@ class NeighbourTable:
                 )  # fmt: skip
                 if status >= 0:
                     self.last_invalid = status
-                    # the frozen dataclass's fields set at once (its __init__ sets them one by
-                    # one through object.__setattr__, several times slower)
-                    snap = object.__new__(NeighbourSnapshot)
-                    snap.__dict__.update(
+                    snap = frozen_from(
+                        NeighbourSnapshot,
                         position_ned_m=vectors[0],
                         velocity_ned_mps=vectors[1],
                         euler_rad=vectors[2],

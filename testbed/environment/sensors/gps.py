@@ -39,7 +39,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from testbed.arrays import use_kernels
+from testbed.arrays import frozen_from, use_kernels
 from testbed.sim import period_in_ticks
 
 Array = NDArray[np.float64]
@@ -396,8 +396,8 @@ class GpsReceiver:
             gm, w = self._step_epoch()
             position = add_error(pos, gm + self._white_sigma * w[:, 3:6])
             velocity = add_error(vel, self._vel_sigma * w[:, 6:9])
-        fix = object.__new__(_Pending)  # the frozen dataclass's fields set at once
-        fix.__dict__.update(
+        fix = frozen_from(
+            _Pending,
             available_tick=tick + self.latency_ticks,
             t_fix_s=tick / self.physics_hz,
             position=position,
