@@ -70,11 +70,9 @@ COMPONENT_ID = 1  # MAV_COMP_ID_AUTOPILOT1: the state comes from the aircraft's 
 MAX_SYSTEM_ID = 255  # MAVLink system ids are uint8; 0 is the broadcast address, not a sender
 MAX_TIME_S = (2**32 - 1) / 1000.0  # time_boot_ms is uint32 ms
 INT16_MAX = 32767
-# message ids of MAVLink's common.xml (GLOBAL_POSITION_INT 33, ATTITUDE 30) and pymavlink's id
-# of a chunk it could not parse: constants, so that importing this module (``testbed validate``
-# does, through the scenario's network fields) does not load pymavlink's dialect (~50 ms)
-_MSG_GPI = 33
-_MSG_ATT = 30
+# pymavlink's id of a chunk it could not parse, as a constant: importing this module
+# (``testbed validate`` does, through the scenario's network fields) loads no dialect (~50 ms);
+# the two message ids come from the layouts a codec takes when it is made
 _MSG_BAD_DATA = -1
 
 
@@ -155,7 +153,7 @@ def _wrap_pi(angle: float) -> float:
 
 
 def _new_parser() -> mavlink2.MAVLink:
-    from pymavlink.dialects.v20 import common as mavlink2  # see _MSG_GPI
+    from pymavlink.dialects.v20 import common as mavlink2  # see _MSG_BAD_DATA
 
     parser = mavlink2.MAVLink(None)
     parser.robust_parsing = True  # bad data comes back as MAVLink_bad_data, not an exception
@@ -333,7 +331,7 @@ class StateCodec:
             if msg_id == _MSG_BAD_DATA:
                 self.counters.bad += 1
                 continue
-            if msg_id not in (_MSG_GPI, _MSG_ATT) or msg.get_srcSystem() == 0:
+            if msg_id not in (self._gpi.msg_id, self._att.msg_id) or msg.get_srcSystem() == 0:
                 self.counters.ignored += 1
                 continue
             key = (msg.get_srcSystem(), msg.time_boot_ms)
@@ -341,7 +339,7 @@ class StateCodec:
             if slot is None:
                 slot = pending[key] = [None, None]
                 order.append(key)
-            index = 0 if msg_id == _MSG_GPI else 1
+            index = 0 if msg_id == self._gpi.msg_id else 1
             if slot[index] is not None:  # a second copy of the same half: keep the first
                 self.counters.ignored += 1
                 continue
