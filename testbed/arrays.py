@@ -120,7 +120,7 @@ NUMBA_START_S = 0.8
 
 def kernel_execution() -> str:
     """``"compiled"`` or ``"python"``: how this process runs the kernels. An ``auto`` nobody
-    decided (:func:`choose_kernel_execution`) is decided here, for compiled, and stays so."""
+    decided (:func:`kernels_for_run`) is decided here, for compiled, and stays so."""
     global _execution
     if _execution is None:
         _execution = "compiled"
@@ -194,13 +194,6 @@ def kernels_for_run(duration_s: float, n_aircraft: int) -> KernelChoice:
     ValueError (naming the variable) for an unknown ``TESTBED_KERNELS``, at once. The choice
     never changes a run's bits."""
     return KernelChoice(_decide(duration_s, n_aircraft))
-
-
-def choose_kernel_execution(duration_s: float, n_aircraft: int) -> str:
-    """:func:`kernels_for_run`, made the process's choice from now on; returns the mode."""
-    mode = _decide(duration_s, n_aircraft)
-    set_kernel_execution(mode)
-    return mode
 
 
 def _libm() -> Any:

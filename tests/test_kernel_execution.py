@@ -161,8 +161,9 @@ def test_explicit_choices_are_kept_and_switching_unbinds_loaded_kernels(monkeypa
              ("numpy", 600.0, "compiled"))  # fmt: skip
     for env, duration, expected in cases:
         monkeypatch.setattr(arrays, "_ENV", env)
-        assert arrays.choose_kernel_execution(duration, 3) == expected
-        assert arrays.kernel_execution() == expected
+        with arrays.kernels_for_run(duration, 3) as mode:
+            assert mode == expected
+            assert arrays.kernel_execution() == expected
     arrays.set_kernel_execution("python")
     first = lk.ins_kernel
     assert getattr(first, "interpreted", False) and "ins_kernel" in lk.loaded_kernels()
@@ -175,7 +176,7 @@ def test_explicit_choices_are_kept_and_switching_unbinds_loaded_kernels(monkeypa
         arrays.set_kernel_execution("jit")
     monkeypatch.setattr(arrays, "_ENV", "bogus")
     with pytest.raises(ValueError, match="TESTBED_KERNELS='bogus'"):
-        arrays.choose_kernel_execution(1.0, 3)
+        arrays.kernels_for_run(1.0, 3)
     arrays.set_kernel_execution("compiled")
 
 
