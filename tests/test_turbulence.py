@@ -363,3 +363,20 @@ def test_jsbsim_run_ic_with_turbulence_on_gives_nan_unless_disabled_first():
     assert math.isnan(a.fdm["velocities/vt-fps"])
     with pytest.raises(RuntimeError, match="NaN"):
         configure_jsbsim_dryden(a.fdm, LEVELS["light"], "light", 3)
+
+
+@pytest.mark.parametrize("n", [64, 128, 512, 1024, 2048])
+@pytest.mark.parametrize("corr", [longitudinal_correlation, transverse_correlation])
+def test_sampled_correlation_is_the_whole_grid_evaluation_bit_for_bit(n, corr):
+    """The quarter grid mirrored (what the synthesis samples) against every node evaluated:
+    a wrong mirror index (n - i off by one), a wrong distance or a quarter whose ufuncs round
+    differently from the whole grid's changes bits."""
+    from testbed.environment.turbulence import _sampled_correlation
+
+    spacing = 4096.0 / n
+    scale = 100.0 if n >= 1024 else 263.0
+    d = np.minimum(np.arange(n), n - np.arange(n)) * spacing
+    whole = corr(np.hypot(d[:, None], d[None, :]), scale)
+    sampled = _sampled_correlation(corr, scale, n, spacing)
+    assert sampled.shape == (n, n) and sampled.flags.c_contiguous
+    assert np.array_equal(sampled.view(np.uint64), whole.view(np.uint64))

@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from testbed.arrays import use_kernels
+from testbed.environment import fft
 from testbed.units import FT
 
 if TYPE_CHECKING:
@@ -290,6 +291,20 @@ worker share them (a run's field is bit for bit what a fresh process would synth
 MAX_AMPLITUDES = 6  # three components of two fields: at most ~50 MB at 1024^2 nodes
 
 
+def _sampled_correlation(
+    corr: Callable[[ArrayLike, float], Array], scale_m: float, n: int, spacing_m: float
+) -> Array:
+    """corr(r_ij, L) on the periodic n x n grid, r_ij the minimum-image distance
+    hypot(d_i, d_j), d_i = min(i, n - i) dx. Evaluated on the (n // 2 + 1)^2 distinct distances
+    and mirrored: the same values elementwise as on the whole grid (every element goes through
+    the same ufuncs; tests hold it bit for bit), a quarter of the exponentials."""
+    k = np.arange(n)
+    d = np.arange(n // 2 + 1) * spacing_m  # min(i, n - i) * dx for i <= n / 2
+    quarter = corr(np.hypot(d[:, None], d[None, :]), scale_m)
+    index = np.minimum(k, n - k)
+    return quarter[index[:, None], index[None, :]]
+
+
 def _amplitudes(
     corr: Callable[[ArrayLike, float], Array],
     scale_m: float,
@@ -303,12 +318,9 @@ def _amplitudes(
     hit = _AMPLITUDES.get(key)
     if hit is not None:
         return hit
-    import scipy.fft
-
-    d = np.minimum(np.arange(n), n - np.arange(n)) * spacing_m
     # the sampled correlation is real and even in both indices, so is its spectrum: take the
     # half spectrum and mirror it (saves memory at large n)
-    half = scipy.fft.rfft2(corr(np.hypot(d[:, None], d[None, :]), scale_m)).real
+    half = fft.rfft2(_sampled_correlation(corr, scale_m, n, spacing_m)).real
     lam = np.empty((n, n))
     lam[:, : n // 2 + 1] = half
     lam[:, n // 2 + 1 :] = half[:, n // 2 - 1 : 0 : -1]
@@ -356,14 +368,12 @@ def _synthesise(
         _FIELDS[key] = hit  # most recently used last
         bits.state = after
         return field, clipped
-    import scipy.fft
-
     lam, clipped = _amplitudes(corr, scale_m, sigma, n, spacing_m)
     z = np.empty((n, n), dtype=complex)
     z.real = rng.standard_normal((n, n))
     z.imag = rng.standard_normal((n, n))
     z *= lam
-    z = scipy.fft.fft2(z, overwrite_x=True)
+    z = fft.fft2_inplace(z)
     field = np.ascontiguousarray(z.real)
     field.flags.writeable = False
     held = sum(f.nbytes for f, _, _ in _FIELDS.values())
