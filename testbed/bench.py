@@ -16,6 +16,11 @@ Reported as aircraft-seconds simulated per wall second, with the ratios full/raw
 the loop that is JSBSim: 1 means our code costs nothing, 0.5 that it costs as much as the FDM)
 and recorded/full. Set-up (loading, trimming) is not timed.
 
+(g) what the FBWA system alone costs inside JSBSim: a step of an X8 flying it (engaged, sticks
+    centred) against a bare X8's, :data:`FBWA_COST_AIRCRAFT` aircraft stepped as in (a), and
+    the ceiling that puts on full/raw (bare / with FBWA): (a) flies no autopilot, (b) pays the
+    FBWA in every step, so (b) cannot reach 1 even if nothing else cost anything.
+
 Then two more measurements (each can be left out):
 
 (d) the default scenario, ``paper_2019_rectangle`` as shipped (its X8 leader under L1 guidance
@@ -45,7 +50,8 @@ On a shared machine the load changes between measurements, so each size is measu
 medians, and the medians of each repeat's ratios (adjacent measurements share the load). (d)
 and (e) are interleaved the same way.
 
-``--json`` writes ``{"rows": [...]}``: a row per size (keyed ``n``), the row of (d) (keyed
+``--json`` writes ``{"rows": [...]}``: a row per size (keyed ``n``), the row of (g) (keyed
+``plant``), the row of (d) (keyed
 ``scenario``) and a row per start-up command (keyed ``startup``: ``run_1s``, ``run_1s_compiled``,
 ``python_c_jsbsim``, ``help``, ``validate``, each with ``wall_s`` and ``cpu_s``; ``run_1s`` also
 carries ``over_python_c`` and ``cpu_over_python_c``, ``run_1s_compiled`` ``numba_start_cpu_s``),
@@ -212,6 +218,67 @@ def raw_rate(n_aircraft: int, duration_s: float) -> float:
                 run()
     wall = time.perf_counter() - t0
     return n_aircraft * duration_s / wall
+
+
+FBWA_COST_AIRCRAFT = 4  # as (a) at n = 3
+FBWA_COST_DURATION_S = 2.0
+
+
+def fbwa_step_costs(
+    n_aircraft: int = FBWA_COST_AIRCRAFT, duration_s: float = FBWA_COST_DURATION_S
+) -> tuple[float, float, float]:
+    """(g): microseconds per JSBSim step of an X8 bare, as (a) steps it, and of the same X8
+    flying the FBWA system (:func:`testbed.autopilot.fbwa_jsbsim.fbwa_system_xml` at its
+    default rates, engaged, sticks centred), each ``n_aircraft`` aircraft stepped in stretches
+    as (a); and the airspeed the first FBWA computed last (m/s: the system's own output, 0 if
+    it never ran)."""
+    from testbed.autopilot.fbwa_jsbsim import ENGAGED, PREFIX, PWM, fbwa_system_xml
+    from testbed.geodesy import Origin
+    from testbed.plants.jsbsim_aircraft import JSBSimAircraft, start_trimmed
+
+    origin = Origin(38.05, -84.60, 300.0)
+    steps = round(duration_s * 120)
+    stretches = [RAW_STRETCH_TICKS] * (steps // RAW_STRETCH_TICKS)
+    costs = []
+    for systems in ((), (fbwa_system_xml(),)):
+        aircraft, trim = [], None
+        for k in range(n_aircraft):
+            a = JSBSimAircraft("skywalker_x8", 1 / 120, k + 1, origin, systems=systems)
+            trim = trim or a.trim(18.0, 400.0)
+            start_trimmed(a, trim, np.array([0.0, 40.0 * k, -100.0]), 0.0)
+            if systems:
+                a.fdm[ENGAGED] = 1.0
+                for name, pwm in zip(PWM, (1500.0, 1500.0, 1500.0), strict=True):
+                    a.fdm[name] = pwm
+            aircraft.append(a)
+        runs = [a.fdm.run for a in aircraft]
+        t0 = time.perf_counter()
+        for stretch in stretches:
+            for run in runs:
+                for _ in range(stretch):
+                    run()
+        costs.append((time.perf_counter() - t0) / (len(stretches) * RAW_STRETCH_TICKS
+                                                   * n_aircraft) * 1e6)  # fmt: skip
+    return costs[0], costs[1], float(aircraft[0].fdm[PREFIX + "airspeed-mps"])
+
+
+def run_fbwa_cost(repeats: int = 3, out=print) -> dict[str, Any]:
+    """(g) ``repeats`` times: the row keyed ``plant: "fbwa_system"`` with the medians, the
+    FBWA's share of a step and the ceiling it puts on (b)'s full/raw, bare / with FBWA (what
+    full/raw would be if nothing but the FBWA cost anything), printed as a line."""
+    samples = [fbwa_step_costs() for _ in range(repeats)]
+    bare = float(np.median([s[0] for s in samples]))
+    fbwa = float(np.median([s[1] for s in samples]))
+    ceiling = float(np.median([b / f for b, f, _ in samples]))
+    row = {
+        "plant": "fbwa_system", "aircraft": FBWA_COST_AIRCRAFT, "repeats": repeats,
+        "duration_s": FBWA_COST_DURATION_S, "bare_us_per_step": bare, "fbwa_us_per_step": fbwa,
+        "fbwa_extra_us_per_step": fbwa - bare, "ceiling_full_over_raw": ceiling,
+        "samples": [{"bare": b, "fbwa": f} for b, f, _ in samples],
+    }  # fmt: skip
+    out(f"  FBWA inside JSBSim: {bare:.1f} -> {fbwa:.1f} us per X8 step "
+        f"(+{fbwa - bare:.1f} us): full/raw can be at most {ceiling:.2f}")  # fmt: skip
+    return row
 
 
 def loop_rate(n: int, duration_s: float, record: bool) -> float:
@@ -454,6 +521,7 @@ def run_bench(
         raise ValueError(problem)
     os.environ.setdefault("CI", "1")  # no Rerun analytics from a benchmark (nor its processes)
     rows = _size_rows(sizes, duration_s, out, repeats)
+    rows.append(run_fbwa_cost(repeats, out))
     if scenario_duration_s is not None:
         rows.append(run_scenario(scenario_duration_s, repeats, out))
     if startup:

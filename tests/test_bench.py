@@ -20,7 +20,11 @@ def test_bench_writes_the_json_contract(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "full/raw" in printed and "rec/full" in printed
     assert "paper_2019_rectangle" in printed and "x real time" in printed
-    row, scenario = json.loads(out.read_text())["rows"]
+    row, fbwa, scenario = json.loads(out.read_text())["rows"]
+    assert fbwa["plant"] == "fbwa_system" and len(fbwa["samples"]) == 2
+    assert 0 < fbwa["bare_us_per_step"] and 0 < fbwa["fbwa_us_per_step"]
+    assert fbwa["ceiling_full_over_raw"] == pytest.approx(
+        sum(sorted(s["bare"] / s["fbwa"] for s in fbwa["samples"])) / 2)  # fmt: skip
     assert row["n"] == 1 and row["aircraft"] == 2 and row["repeats"] == 2
     keys = ("raw_aircraft_s_per_s", "full_aircraft_s_per_s", "recorded_aircraft_s_per_s")
     assert all(row[k] > 0 for k in keys)
@@ -33,6 +37,14 @@ def test_bench_writes_the_json_contract(tmp_path, capsys):
     keys = ("raw_aircraft_s_per_s", "full_aircraft_s_per_s", "real_time_factor")
     assert all(scenario[k] > 0 for k in keys)
     assert scenario["full_aircraft_s_per_s"] == pytest.approx(3 * scenario["real_time_factor"])
+
+
+def test_the_fbwa_cost_flies_the_fbwa_system():
+    """(g) times the FBWA engaged (its airspeed output is the X8's, 18 m/s trimmed), not a bare
+    aircraft twice."""
+    bare, fbwa, airspeed = bench.fbwa_step_costs(n_aircraft=2, duration_s=0.5)
+    assert bare > 0 and fbwa > 0
+    assert 15.0 < airspeed < 21.0
 
 
 def test_startup_rows_are_medians_of_whole_processes(monkeypatch, capsys):
