@@ -796,7 +796,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
         if any(r.get("specs_passed") is not None for r in outcome.rows):
             print(spec_table(outcome.rows))
         recovered = f", {outcome.recovered} recovered" if outcome.recovered else ""
-        share = outcome.loop_share
+        share = outcome.timing()["loop_share"]  # the figure batch.json records, as printed
         spent = (f"; wall {outcome.wall_time_s:.0f} s, {share:.0%} of {outcome.workers} "
                  "worker(s)' time in simulation loops" if share is not None else "")  # fmt: skip
         print(f"{outcome.ran} run(s) now, {outcome.skipped} already in the table{recovered}, "

@@ -63,7 +63,7 @@ def test_the_extension_serves_without_scipy_fft_in_a_fresh_process():
     assert out.stdout.split() == ["pocketfft", "False", "False"]
 
 
-def test_the_extension_is_found_in_scipys_folder_and_only_there(monkeypatch):
+def test_the_extension_is_found_in_scipys_own_folder(monkeypatch):
     path = fft._extension_path()
     assert path is not None and Path(path).is_file()
     assert Path(path).parent == Path(scipy.fft.__file__).parent / "_pocketfft"
