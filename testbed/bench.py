@@ -193,9 +193,9 @@ so the ratios compare like with like. Tick by tick over 100 aircraft a step cost
 as much (the FDMs' working sets no longer stay in the caches)."""
 
 
-def raw_rate(n_aircraft: int, duration_s: float) -> float:
-    """(a): aircraft-seconds per wall second of bare JSBSim X8s in lockstep, stepped in
-    stretches of :data:`RAW_STRETCH_TICKS` ticks, each aircraft's stretch back to back."""
+def _trimmed_x8s(n_aircraft: int, systems: tuple[str, ...] = ()) -> list:
+    """``n_aircraft`` X8s (flying the JSBSim ``systems``, none by default), each started from
+    the trim at 18 m/s and 400 m, 40 m apart."""
     from testbed.geodesy import Origin
     from testbed.plants.jsbsim_aircraft import JSBSimAircraft, start_trimmed
 
@@ -203,20 +203,31 @@ def raw_rate(n_aircraft: int, duration_s: float) -> float:
     aircraft = []
     trim = None
     for k in range(n_aircraft):
-        a = JSBSimAircraft("skywalker_x8", 1 / 120, seed=k + 1, origin=origin)
+        a = JSBSimAircraft("skywalker_x8", 1 / 120, seed=k + 1, origin=origin, systems=systems)
         trim = trim or a.trim(18.0, 400.0)
         start_trimmed(a, trim, np.array([0.0, 40.0 * k, -100.0]), 0.0)
         aircraft.append(a)
-    steps = round(duration_s * 120)
+    return aircraft
+
+
+def _stepped_wall_s(aircraft: list, steps: int) -> float:
+    """Wall seconds to step every aircraft ``steps`` ticks in stretches of
+    :data:`RAW_STRETCH_TICKS`, each aircraft's stretch back to back, as the fleet steps them."""
     runs = [a.fdm.run for a in aircraft]
     stretches = [RAW_STRETCH_TICKS] * (steps // RAW_STRETCH_TICKS)
     stretches += [steps % RAW_STRETCH_TICKS] if steps % RAW_STRETCH_TICKS else []
     t0 = time.perf_counter()
-    for stretch in stretches:  # as the fleet steps them: each aircraft's stretch back to back
+    for stretch in stretches:
         for run in runs:
             for _ in range(stretch):
                 run()
-    wall = time.perf_counter() - t0
+    return time.perf_counter() - t0
+
+
+def raw_rate(n_aircraft: int, duration_s: float) -> float:
+    """(a): aircraft-seconds per wall second of bare JSBSim X8s in lockstep, stepped in
+    stretches of :data:`RAW_STRETCH_TICKS` ticks, each aircraft's stretch back to back."""
+    wall = _stepped_wall_s(_trimmed_x8s(n_aircraft), round(duration_s * 120))
     return n_aircraft * duration_s / wall
 
 
@@ -233,33 +244,17 @@ def fbwa_step_costs(
     as (a); and the airspeed the first FBWA computed last (m/s: the system's own output, 0 if
     it never ran)."""
     from testbed.autopilot.fbwa_jsbsim import ENGAGED, PREFIX, PWM, fbwa_system_xml
-    from testbed.geodesy import Origin
-    from testbed.plants.jsbsim_aircraft import JSBSimAircraft, start_trimmed
 
-    origin = Origin(38.05, -84.60, 300.0)
     steps = round(duration_s * 120)
-    stretches = [RAW_STRETCH_TICKS] * (steps // RAW_STRETCH_TICKS)
-    costs = []
-    for systems in ((), (fbwa_system_xml(),)):
-        aircraft, trim = [], None
-        for k in range(n_aircraft):
-            a = JSBSimAircraft("skywalker_x8", 1 / 120, k + 1, origin, systems=systems)
-            trim = trim or a.trim(18.0, 400.0)
-            start_trimmed(a, trim, np.array([0.0, 40.0 * k, -100.0]), 0.0)
-            if systems:
-                a.fdm[ENGAGED] = 1.0
-                for name, pwm in zip(PWM, (1500.0, 1500.0, 1500.0), strict=True):
-                    a.fdm[name] = pwm
-            aircraft.append(a)
-        runs = [a.fdm.run for a in aircraft]
-        t0 = time.perf_counter()
-        for stretch in stretches:
-            for run in runs:
-                for _ in range(stretch):
-                    run()
-        costs.append((time.perf_counter() - t0) / (len(stretches) * RAW_STRETCH_TICKS
-                                                   * n_aircraft) * 1e6)  # fmt: skip
-    return costs[0], costs[1], float(aircraft[0].fdm[PREFIX + "airspeed-mps"])
+    bare = _stepped_wall_s(_trimmed_x8s(n_aircraft), steps)
+    flying = _trimmed_x8s(n_aircraft, (fbwa_system_xml(),))
+    for a in flying:
+        a.fdm[ENGAGED] = 1.0
+        for name, pwm in zip(PWM, (1500.0, 1500.0, 1500.0), strict=True):
+            a.fdm[name] = pwm
+    fbwa = _stepped_wall_s(flying, steps)
+    per_step = 1e6 / (steps * n_aircraft)
+    return bare * per_step, fbwa * per_step, float(flying[0].fdm[PREFIX + "airspeed-mps"])
 
 
 def run_fbwa_cost(repeats: int = 3, out=print) -> dict[str, Any]:
